@@ -1,0 +1,1 @@
+"""Controllers: the driver baselines, and NARMA-L2 (seed 000)."""

@@ -1,0 +1,1 @@
+"""Neural estimators of slip and sideslip (seed 001)."""

@@ -1,0 +1,164 @@
+"""The ``mjslip`` command line (contract in DESIGN.md).
+
+Exit status: 0 success; 1 a physics check failed; 2 bad input (one line on
+stderr naming the file, key and value); 3 the simulation diverged (one line
+naming time and quantity; nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from mjslip.errors import SimulationDiverged, UserError
+
+EXIT_CHECK_FAILED, EXIT_USER_ERROR, EXIT_DIVERGED = 1, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own errors: one line, status 2
+        raise UserError(f"{self.prog}: {message}")  # noqa: B904
+
+
+def _print_json(obj) -> None:
+    from mjslip.logs import _jsonable
+    print(json.dumps(obj, indent=2, default=_jsonable))
+
+
+def cmd_run(args) -> int:
+    from mjslip import run, scenario, logs
+    sc = scenario.load(args.scenario, args.speed, args.mu, args.set)
+    if sc.sim.noise != "default" and args.noise is None:
+        noise = sc.sim.noise
+    else:
+        noise = args.noise or "default"
+    if noise != sc.sim.noise:
+        import dataclasses
+        sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, noise=noise))
+    out_dir = Path(args.out) if args.out else run.default_out_dir(sc, args.seed)
+    logs.check_out_dir(out_dir)
+    episode, car = run.simulate(sc, args.seed, args.controller)
+    info = run.summary(sc, episode, car, args.seed, args.controller)
+    run.write_run(out_dir, sc, episode, info, with_plots=not args.no_plots)
+    info["out_dir"] = str(out_dir)
+    if args.json:
+        _print_json(info)
+    else:
+        m = info["metrics"]
+        print(f"{sc.name}: {info['sim_time_s']:.1f} s simulated in {info['wall_time_s']:.2f} s "
+              f"({info['real_time_factor']:.0f}x real time); peak ay "
+              f"{m['peak_ay_mps2'] / 9.81:.2f} g, peak |beta| {m['peak_abs_beta_rad']:.4f} rad")
+        print(f"wrote {out_dir}/log.parquet, summary.json, overview.png, wheels.png")
+    return 0
+
+
+def cmd_car(args) -> int:
+    from mjslip.params import vehicle_params
+    from mjslip.world import build_world, uniform
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise UserError(f"--set {item!r}: expected KEY=VALUE")
+        overrides[key.strip().removeprefix("car.")] = value.strip()
+    world = build_world(uniform(1.0, -10, 10, 10), overrides, where="--set")
+    info = vehicle_params(world.model).summary()
+    if args.json:
+        _print_json(info)
+    else:
+        for key, value in info.items():
+            print(f"{key:44s} {value}")
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    from mjslip import scenario
+    rows = []
+    for name, path in scenario.registered().items():
+        sc = scenario.load(name)
+        rows.append({"name": name, "description": sc.description, "file": str(path),
+                     "parameters": sc.as_dict()})
+    if args.json:
+        _print_json(rows)
+    else:
+        for row in rows:
+            print(f"{row['name']:24s} {row['description']}")
+    return 0
+
+
+def cmd_check(args) -> int:
+    from mjslip import checks
+    report = checks.run_all(progress=None if args.json else print)
+    if args.json:
+        _print_json(report)
+    else:
+        print(checks.format_report(report))
+    return 0 if report["pass"] else EXIT_CHECK_FAILED
+
+
+def cmd_bench(args) -> int:
+    from mjslip import bench
+    report = bench.run(repeats=args.repeats)
+    if args.json:
+        _print_json(report)
+    else:
+        for key, value in report.items():
+            print(f"{key:24s} {value}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="mjslip", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("run", help="run one scenario and write its run directory")
+    p.add_argument("scenario", help="registered name or path of a TOML file")
+    p.add_argument("--speed", type=float, help="entry/target speed, km/h")
+    p.add_argument("--mu", type=float, help="road friction coefficient")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field (dotted key), e.g. steer.kind=step")
+    p.add_argument("--controller", default="open-loop")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--noise", choices=("default", "none"))
+    p.add_argument("--out", help="run directory (new or empty); default runs/NAME-seedN-TIME")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("car", help="print the vehicle parameters")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_car)
+
+    p = sub.add_parser("scenarios", help="list the registered scenarios")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_scenarios)
+
+    p = sub.add_parser("check", help="virtual test rigs")
+    p.add_argument("what", choices=("physics",))
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("bench", help="closed-loop against bare MuJoCo stepping")
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except UserError as exc:
+        print(f"mjslip: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except SimulationDiverged as exc:
+        print(f"mjslip: simulation diverged: {exc}", file=sys.stderr)
+        return EXIT_DIVERGED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

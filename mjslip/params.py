@@ -1,0 +1,308 @@
+"""Vehicle parameters: read from the compiled MJCF, overridden by name.
+
+``assets/car.xml`` is the one place the parameters live. ``VehicleParams``
+is derived from a compiled model (masses, geometry, actuator limits and the
+``<custom><numeric>`` entries), so what is printed is what is simulated.
+``CAR_OVERRIDES`` lists the keys a scenario or ``--set`` may change; each
+edits the ``MjSpec`` before compilation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from mjslip.errors import UserError
+from mjslip.tyre import TyreParams
+
+WHEELS = ("fl", "fr", "rl", "rr")
+FRONT = np.array([True, True, False, False])
+LEFT = np.array([True, False, True, False])
+GRAVITY_MPS2 = 9.81
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleParams:
+    """What the simulated car is, in SI units (ISO 8855 axes)."""
+
+    mass_kg: float
+    yaw_inertia_kgm2: float
+    cg_to_front_axle_m: float
+    cg_to_rear_axle_m: float
+    track_m: float
+    wheel_radius_m: float
+    cg_height_m: float
+    spin_inertia_kgm2: float
+    steer_max_rad: float
+    steer_rate_max_radps: float
+    steering_ratio: float
+    wheel_torque_max_nm: float
+    drive_front_share: float
+    brake_front_share: float
+    drag_area_m2: float
+    air_density_kgpm3: float
+    tyre: TyreParams
+
+    @property
+    def wheelbase_m(self) -> float:
+        return self.cg_to_front_axle_m + self.cg_to_rear_axle_m
+
+    @property
+    def static_load_n(self) -> np.ndarray:
+        """Fz0 per wheel (fl, fr, rl, rr) from the static axle split, N."""
+        weight = self.mass_kg * GRAVITY_MPS2
+        front = weight * self.cg_to_rear_axle_m / self.wheelbase_m / 2
+        rear = weight * self.cg_to_front_axle_m / self.wheelbase_m / 2
+        return np.array([front, front, rear, rear])
+
+    def summary(self) -> dict:
+        """The numbers ``mjslip car --json`` prints."""
+        t = self.tyre
+        return {
+            "mass_kg": self.mass_kg,
+            "yaw_inertia_kgm2": self.yaw_inertia_kgm2,
+            "cg_to_front_axle_m": self.cg_to_front_axle_m,
+            "cg_to_rear_axle_m": self.cg_to_rear_axle_m,
+            "wheelbase_m": self.wheelbase_m,
+            "track_m": self.track_m,
+            "wheel_radius_m": self.wheel_radius_m,
+            "cg_height_m": self.cg_height_m,
+            "cornering_stiffness_front_axle_n_per_rad": 2 * t.cornering_stiffness_n_per_rad,
+            "cornering_stiffness_rear_axle_n_per_rad": 2 * t.cornering_stiffness_n_per_rad,
+            "longitudinal_stiffness_n": t.longitudinal_stiffness_n,
+            "steer_max_rad": self.steer_max_rad,
+            "steer_rate_max_radps": self.steer_rate_max_radps,
+            "steering_ratio": self.steering_ratio,
+            "wheel_torque_max_nm": self.wheel_torque_max_nm,
+            "static_load_n": [float(x) for x in self.static_load_n],
+            "tyre": t._asdict(),
+        }
+
+
+def _numeric(model: mujoco.MjModel, name: str) -> float:
+    return float(model.numeric(name).data[0])
+
+
+def vehicle_params(model: mujoco.MjModel) -> VehicleParams:
+    """Derive the parameters from a compiled car model (at its home pose)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
+    chassis = model.body("chassis").id
+    bodies = np.flatnonzero(model.body_rootid == chassis)
+    mass = float(model.body_subtreemass[chassis])
+    com = data.subtree_com[chassis]
+    # Iz about the vertical through the centre of mass: own inertia + m r^2.
+    rot = data.ximat[bodies].reshape(-1, 3, 3)
+    inertia_world = np.einsum("bij,bj,bkj->bik", rot, model.body_inertia[bodies], rot)
+    offset = data.xipos[bodies, :2] - com[:2]
+    yaw_inertia = float(np.sum(inertia_world[:, 2, 2]
+                               + model.body_mass[bodies] * np.sum(offset**2, axis=1)))
+    hub = np.array([data.site(f"{w}_hub").xpos for w in WHEELS])
+    steer = model.actuator("fl_steer")
+    tyre = TyreParams(
+        longitudinal_stiffness_n=_numeric(model, "tyre_longitudinal_stiffness_n"),
+        cornering_stiffness_n_per_rad=_numeric(model, "tyre_cornering_stiffness_n_per_rad"),
+        load_sensitivity=_numeric(model, "tyre_load_sensitivity"),
+        shape_factor=_numeric(model, "tyre_shape_factor"),
+        relaxation_length_longitudinal_m=_numeric(model, "tyre_relaxation_length_longitudinal_m"),
+        relaxation_length_lateral_m=_numeric(model, "tyre_relaxation_length_lateral_m"),
+        low_speed_damping_n_s_per_m=_numeric(model, "tyre_low_speed_damping_n_s_per_m"),
+        low_speed_blend_mps=_numeric(model, "tyre_low_speed_blend_mps"),
+        rolling_resistance=_numeric(model, "tyre_rolling_resistance"),
+    )
+    return VehicleParams(
+        mass_kg=mass,
+        yaw_inertia_kgm2=yaw_inertia,
+        cg_to_front_axle_m=float(hub[FRONT, 0].mean() - com[0]),
+        cg_to_rear_axle_m=float(com[0] - hub[~FRONT, 0].mean()),
+        track_m=float(hub[LEFT, 1].mean() - hub[~LEFT, 1].mean()),
+        wheel_radius_m=float(model.geom("fl_tyre").size[0]),
+        cg_height_m=float(com[2]),
+        spin_inertia_kgm2=float(model.body_inertia[model.body("fl_wheel").id, 1]),
+        steer_max_rad=float(steer.actrange[1]),
+        steer_rate_max_radps=float(steer.ctrlrange[1]),
+        steering_ratio=_numeric(model, "steering_ratio"),
+        wheel_torque_max_nm=float(model.actuator("fl_torque").ctrlrange[1]),
+        drive_front_share=_numeric(model, "drive_front_share"),
+        brake_front_share=_numeric(model, "brake_front_share"),
+        drag_area_m2=_numeric(model, "drag_area_m2"),
+        air_density_kgpm3=_numeric(model, "air_density_kgpm3"),
+        tyre=tyre,
+    )
+
+
+# --- Overrides: each edits the spec of car.xml before compilation. ----------
+
+UNSPRUNG_BODIES = [f"{w}_{part}" for w in WHEELS for part in ("knuckle", "wheel")]
+
+
+def _unsprung_mass(spec: mujoco.MjSpec) -> float:
+    return sum(spec.body(name).mass for name in UNSPRUNG_BODIES)
+
+
+def _set_mass(spec, value):
+    chassis = spec.body("chassis")
+    sprung = value - _unsprung_mass(spec)
+    if sprung <= 0:
+        raise UserError(f"mass_kg={value}: must exceed the unsprung mass "
+                        f"{_unsprung_mass(spec):.0f} kg")
+    scale = sprung / chassis.mass
+    chassis.mass = sprung
+    chassis.inertia = np.asarray(chassis.inertia) * scale
+    # Keep the static corner load at q = 0 of each suspension.
+    for w in WHEELS:
+        joint = spec.joint(f"{w}_suspension")
+        joint.springref = joint.springref * scale
+
+
+def _set_yaw_inertia(spec, value):
+    # The unsprung bodies' share is found by compiling once with izz = 0.
+    chassis = spec.body("chassis")
+    inertia = np.array(chassis.inertia)
+    inertia[2] = 0.0
+    chassis.inertia = inertia
+    rest = vehicle_params(spec.compile()).yaw_inertia_kgm2
+    if value <= rest:
+        raise UserError(f"yaw_inertia_kgm2={value}: must exceed the unsprung share {rest:.0f} kg m^2")
+    inertia[2] = value - rest
+    chassis.inertia = inertia
+
+
+def _set_axle_x(sign):
+    def apply(spec, value):
+        for w in WHEELS:
+            if (w[0] == "f") == (sign > 0):
+                body = spec.body(f"{w}_knuckle")
+                body.pos = [sign * value, body.pos[1], body.pos[2]]
+    return apply
+
+
+def _set_track(spec, value):
+    for w in WHEELS:
+        body = spec.body(f"{w}_knuckle")
+        body.pos = [body.pos[0], value / 2 if w[1] == "l" else -value / 2, body.pos[2]]
+
+
+def _set_wheel_radius(spec, value):
+    height = spec.key("home").qpos[2]
+    for w in WHEELS:
+        spec.geom(f"{w}_tyre").size = [value, 0, 0]
+        visual = spec.geom(f"{w}_wheel_visual")
+        visual.size = [value, visual.size[1], 0]
+        body = spec.body(f"{w}_knuckle")
+        body.pos = [body.pos[0], body.pos[1], value - height]
+
+
+def _set_cg_height(spec, value):
+    radius = spec.geom("fl_tyre").size[0]
+    key = spec.key("home")
+    qpos = np.array(key.qpos)
+    qpos[2] = value
+    key.qpos = qpos
+    spec.body("chassis").pos = [0, 0, value]
+    for w in WHEELS:
+        body = spec.body(f"{w}_knuckle")
+        body.pos = [body.pos[0], body.pos[1], radius - value]
+
+
+def _set_steer_max(spec, value):
+    for w in ("fl", "fr"):
+        spec.actuator(f"{w}_steer").actrange = [-value, value]
+        spec.joint(f"{w}_steer").range = [-value - 0.05, value + 0.05]
+
+
+def _set_steer_rate(spec, value):
+    for w in ("fl", "fr"):
+        spec.actuator(f"{w}_steer").ctrlrange = [-value, value]
+
+
+def _set_torque_max(spec, value):
+    for w in WHEELS:
+        spec.actuator(f"{w}_torque").ctrlrange = [-value, value]
+
+
+def _set_numeric(name):
+    def apply(spec, value):
+        spec.numeric(name).data = [value]
+    return apply
+
+
+@dataclasses.dataclass(frozen=True)
+class Override:
+    """A car parameter that may be set by name; the range is inclusive."""
+
+    low: float
+    high: float
+    doc: str
+    apply: Callable[[mujoco.MjSpec, float], None]
+    low_open: bool = True
+
+
+CAR_OVERRIDES: dict[str, Override] = {
+    "mass_kg": Override(0, 20000, "total mass, kg", _set_mass),
+    "yaw_inertia_kgm2": Override(0, 50000, "yaw inertia about the centre of mass, kg m^2",
+                                 _set_yaw_inertia),
+    "cg_to_front_axle_m": Override(0, 5, "a: centre of mass to front axle, m", _set_axle_x(+1)),
+    "cg_to_rear_axle_m": Override(0, 5, "b: centre of mass to rear axle, m", _set_axle_x(-1)),
+    "track_m": Override(0.5, 3, "track width, m", _set_track),
+    "wheel_radius_m": Override(0.05, 1.0, "wheel (rolling) radius, m", _set_wheel_radius),
+    "cg_height_m": Override(0.2, 1.5, "centre-of-mass height at rest, m", _set_cg_height),
+    "steer_max_rad": Override(0, 1.2, "road-wheel steering angle limit, rad", _set_steer_max),
+    "steer_rate_max_radps": Override(0, 20, "road-wheel steering rate limit, rad/s",
+                                     _set_steer_rate),
+    "wheel_torque_max_nm": Override(0, 20000, "drive/brake torque limit per wheel, N m",
+                                    _set_torque_max),
+    "steering_ratio": Override(1, 40, "steering-wheel to road-wheel angle ratio",
+                               _set_numeric("steering_ratio")),
+    "drive_front_share": Override(0, 1, "share of drive torque on the front axle",
+                                  _set_numeric("drive_front_share"), low_open=False),
+    "brake_front_share": Override(0, 1, "share of brake torque on the front axle",
+                                  _set_numeric("brake_front_share"), low_open=False),
+    "drag_area_m2": Override(0, 10, "aerodynamic drag area Cd*A, m^2",
+                             _set_numeric("drag_area_m2"), low_open=False),
+    "tyre_longitudinal_stiffness_n": Override(0, 1e7, "C_kappa per tyre, N",
+                                              _set_numeric("tyre_longitudinal_stiffness_n")),
+    "tyre_cornering_stiffness_n_per_rad": Override(
+        0, 1e7, "C_alpha per tyre, N/rad", _set_numeric("tyre_cornering_stiffness_n_per_rad")),
+    "tyre_load_sensitivity": Override(0, 0.9, "load sensitivity eps of the stiffness",
+                                      _set_numeric("tyre_load_sensitivity"), low_open=False),
+    "tyre_shape_factor": Override(1.0, 2.0, "Magic Formula shape factor C",
+                                  _set_numeric("tyre_shape_factor")),
+    "tyre_relaxation_length_longitudinal_m": Override(
+        0.01, 2, "sigma_x, m", _set_numeric("tyre_relaxation_length_longitudinal_m"),
+        low_open=False),
+    "tyre_relaxation_length_lateral_m": Override(
+        0.01, 3, "sigma_y, m", _set_numeric("tyre_relaxation_length_lateral_m"), low_open=False),
+    "tyre_rolling_resistance": Override(0, 0.1, "rolling-resistance coefficient",
+                                        _set_numeric("tyre_rolling_resistance"), low_open=False),
+}
+
+
+def check_range(key: str, value, low: float, high: float, low_open: bool = True,
+                where: str = "") -> float:
+    """Return value as a float, or raise a UserError naming key, value and range."""
+    prefix = f"{where}: " if where else ""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise UserError(f"{prefix}{key}={value!r}: not a number") from None
+    below = number <= low if low_open else number < low
+    if not np.isfinite(number) or below or number > high:
+        bracket = "(" if low_open else "["
+        raise UserError(f"{prefix}{key}={value!r}: out of range, allowed {bracket}{low:g}, {high:g}]")
+    return number
+
+
+def apply_car_overrides(spec: mujoco.MjSpec, overrides: dict[str, float], where: str = "") -> None:
+    """Apply named car overrides to the spec, validating each key and value."""
+    for key, value in overrides.items():
+        if key not in CAR_OVERRIDES:
+            raise UserError(f"{where + ': ' if where else ''}unknown car parameter {key!r}; "
+                            f"allowed: {', '.join(sorted(CAR_OVERRIDES))}")
+        override = CAR_OVERRIDES[key]
+        override.apply(spec, check_range(key, value, override.low, override.high,
+                                         override.low_open, where))

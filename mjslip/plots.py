@@ -1,0 +1,57 @@
+"""Plots of a run: body motion and per-wheel slip and load."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mjslip.params import WHEELS  # noqa: E402
+
+
+def plot_run(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list[Path]:
+    """Write overview.png (trajectory, beta, yaw rate, ay) and wheels.png."""
+    t = log["t_s"]
+    paths = []
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
+    ax[0, 0].plot(log["x_m"], log["y_m"])
+    ax[0, 0].set(xlabel="x [m]", ylabel="y [m]", title="trajectory")
+    ax[0, 0].set_aspect("equal", adjustable="datalim")
+    ax[0, 1].plot(t, np.degrees(log["beta_rad"]), label="beta")
+    if np.isfinite(log["beta_hat_rad"]).any():
+        ax[0, 1].plot(t, np.degrees(log["beta_hat_rad"]), "--", label="beta_hat")
+    ax[0, 1].set(xlabel="t [s]", ylabel="beta [deg]", title="body sideslip")
+    ax[0, 1].legend()
+    ax[1, 0].plot(t, np.degrees(log["yaw_rate_radps"]), label="truth")
+    ax[1, 0].plot(t, np.degrees(log["imu_yaw_rate_radps"]), lw=0.6, alpha=0.6, label="gyro")
+    ax[1, 0].set(xlabel="t [s]", ylabel="r [deg/s]", title="yaw rate")
+    ax[1, 0].legend()
+    ax[1, 1].plot(t, log["ay_mps2"] / 9.81, label="truth")
+    ax[1, 1].plot(t, log["imu_ay_mps2"] / 9.81, lw=0.6, alpha=0.6, label="accelerometer")
+    ax[1, 1].set(xlabel="t [s]", ylabel="ay [g]", title="lateral acceleration")
+    ax[1, 1].legend()
+    fig.suptitle(title)
+    paths.append(out_dir / "overview.png")
+    fig.savefig(paths[-1], dpi=90)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(3, 1, figsize=(10, 9), sharex=True, constrained_layout=True)
+    for w in WHEELS:
+        ax[0].plot(t, log[f"slip_ratio_{w}"], label=w)
+        ax[1].plot(t, np.degrees(log[f"slip_angle_{w}_rad"]), label=w)
+        ax[2].plot(t, log[f"fz_{w}_n"], label=w)
+    ax[0].set(ylabel="slip ratio [-]", title="per-wheel slip ratio")
+    ax[1].set(ylabel="slip angle [deg]", title="per-wheel slip angle")
+    ax[2].set(ylabel="Fz [N]", xlabel="t [s]", title="per-wheel normal load")
+    for a in ax:
+        a.legend(ncol=4)
+        a.grid(alpha=0.3)
+    fig.suptitle(title)
+    paths.append(out_dir / "wheels.png")
+    fig.savefig(paths[-1], dpi=90)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,69 @@
+"""Sensor signals with a seeded noise model.
+
+The signals are the five inputs of seed 001 (steering angle, longitudinal
+velocity, lateral acceleration, yaw rate, friction coefficient) plus the
+longitudinal acceleration and the four wheel speeds. Each is the MuJoCo
+sensor value (so the accelerometer sees gravity through roll and pitch, as
+a real one does) plus a constant bias drawn once per episode and white
+Gaussian noise drawn every control tick, from one ``numpy`` generator.
+
+``default`` is close to an automotive MEMS IMU (consumer/ESC grade, e.g.
+Bosch SMI-class: accelerometer noise ~0.05 m/s^2 RMS at 100 Hz, gyro ~0.1
+deg/s RMS), a ground-speed reading with 0.05 m/s noise, a steering-angle
+sensor of 0.1 deg steering-wheel resolution, and wheel-speed encoders at
+0.5 % of 100 rad/s. The friction coefficient is assumed known, as in seed
+001 (no noise). ``none`` returns the exact values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mjslip.errors import UserError
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseModel:
+    accel_sigma_mps2: float
+    accel_bias_sigma_mps2: float
+    gyro_sigma_radps: float
+    gyro_bias_sigma_radps: float
+    speed_sigma_mps: float
+    steer_sigma_rad: float
+    wheel_speed_sigma_radps: float
+
+
+NOISE_MODELS = {
+    "default": NoiseModel(0.05, 0.05, 0.0017, 0.0017, 0.05, 0.0001, 0.5),
+    "none": NoiseModel(0, 0, 0, 0, 0, 0, 0),
+}
+
+SENSOR_COLUMNS = ("imu_ax_mps2", "imu_ay_mps2", "imu_yaw_rate_radps", "sensor_vx_mps",
+                  "sensor_steer_rad", "sensor_mu", "wheel_speed_fl_radps",
+                  "wheel_speed_fr_radps", "wheel_speed_rl_radps", "wheel_speed_rr_radps")
+
+
+def noise_model(name: str) -> NoiseModel:
+    if name not in NOISE_MODELS:
+        raise UserError(f"noise={name!r}: unknown noise model; allowed: {', '.join(NOISE_MODELS)}")
+    return NOISE_MODELS[name]
+
+
+class Sensors:
+    """Turns exact sensor values into noisy readings, reproducibly by seed."""
+
+    def __init__(self, noise: NoiseModel, rng: np.random.Generator):
+        self.noise = noise
+        self.rng = rng
+        self.sigma = np.array([noise.accel_sigma_mps2, noise.accel_sigma_mps2,
+                               noise.gyro_sigma_radps, noise.speed_sigma_mps,
+                               noise.steer_sigma_rad, 0.0] + [noise.wheel_speed_sigma_radps] * 4)
+        self.bias = np.zeros(len(SENSOR_COLUMNS))
+        self.bias[:2] = rng.normal(0.0, noise.accel_bias_sigma_mps2, 2)
+        self.bias[2] = rng.normal(0.0, noise.gyro_bias_sigma_radps)
+
+    def read(self, exact: np.ndarray) -> np.ndarray:
+        """exact: the values in SENSOR_COLUMNS order; returns the readings."""
+        return exact + self.bias + self.sigma * self.rng.standard_normal(len(SENSOR_COLUMNS))

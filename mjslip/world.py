@@ -1,0 +1,146 @@
+"""World building: the car of ``assets/car.xml`` on a road made of friction surfaces.
+
+A friction map is a list of ``Surface``s. Each surface is one static body
+holding flat, non-overlapping box geoms whose top faces lie at z = 0, all
+with the surface's MuJoCo ``friction``. Beyond the boxes there is no road:
+a wheel that leaves them falls, and the simulation stops with an error.
+
+For every wheel and surface the builder adds a MuJoCo ``contact`` sensor
+(tyre geom against surface body, net force). The tyre model reads Fz per
+wheel and surface from them and mu from the surface geoms' friction, so
+mu is the friction of the road geom each wheel actually touches.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from mjslip.errors import UserError
+from mjslip.params import WHEELS, apply_car_overrides, check_range
+from mjslip.resources import car_xml
+
+ROAD_THICKNESS_M = 0.2
+
+
+@dataclasses.dataclass(frozen=True)
+class Box:
+    """An axis-aligned road rectangle on z = 0, world frame, m."""
+
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Surface:
+    """A road surface: a friction coefficient and the rectangles it covers."""
+
+    mu: float
+    boxes: tuple[Box, ...]
+
+
+def uniform(mu: float, x_min: float, x_max: float, half_width: float) -> list[Surface]:
+    return [Surface(mu, (Box(x_min, x_max, -half_width, half_width),))]
+
+
+def split_mu(mu_left: float, mu_right: float, x_min: float, x_max: float,
+             half_width: float) -> list[Surface]:
+    """Left half (y > 0) on mu_left, right half on mu_right."""
+    return [Surface(mu_left, (Box(x_min, x_max, 0.0, half_width),)),
+            Surface(mu_right, (Box(x_min, x_max, -half_width, 0.0),))]
+
+
+def mu_step(mu_before: float, mu_after: float, x_step: float, x_min: float, x_max: float,
+            half_width: float) -> list[Surface]:
+    """mu_before for x < x_step, mu_after beyond."""
+    return [Surface(mu_before, (Box(x_min, x_step, -half_width, half_width),)),
+            Surface(mu_after, (Box(x_step, x_max, -half_width, half_width),))]
+
+
+def patches(base_mu: float, area: Box, patch_list: list[tuple[Box, float]]) -> list[Surface]:
+    """A base surface with rectangular patches (later patches win where they overlap).
+
+    The area is cut along every patch edge into cells, so no two road geoms
+    overlap and each point of the road has exactly one mu.
+    """
+    xs = sorted({area.x_min, area.x_max} | {v for b, _ in patch_list for v in (b.x_min, b.x_max)
+                                            if area.x_min < v < area.x_max})
+    ys = sorted({area.y_min, area.y_max} | {v for b, _ in patch_list for v in (b.y_min, b.y_max)
+                                            if area.y_min < v < area.y_max})
+    cells: dict[float, list[Box]] = {}
+    for x0, x1 in zip(xs[:-1], xs[1:]):
+        for y0, y1 in zip(ys[:-1], ys[1:]):
+            cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+            mu = base_mu
+            for box, patch_mu in patch_list:
+                if box.x_min <= cx <= box.x_max and box.y_min <= cy <= box.y_max:
+                    mu = patch_mu
+            cells.setdefault(mu, []).append(Box(x0, x1, y0, y1))
+    return [Surface(mu, tuple(boxes)) for mu, boxes in cells.items()]
+
+
+def _mu_colour(mu: float) -> list[float]:
+    # Dry asphalt grey at mu 1, wet blue-grey at 0.6, icy pale blue toward 0.
+    t = float(np.clip(mu, 0.0, 1.2)) / 1.2
+    return [0.75 - 0.45 * t, 0.8 - 0.45 * t, 0.9 - 0.5 * t, 1.0]
+
+
+@dataclasses.dataclass
+class World:
+    """A compiled world and what the simulation needs to know about it."""
+
+    model: mujoco.MjModel
+    surfaces: list[Surface]
+    surface_geoms: list[list[int]]
+    """Geom ids of each surface (the friction of the first is the surface's mu)."""
+
+    def surface_mu(self) -> np.ndarray:
+        """mu of each surface, read from the compiled road geoms, shape (K,)."""
+        return np.array([self.model.geom_friction[g[0], 0] for g in self.surface_geoms])
+
+
+def build_world(surfaces: list[Surface], car: dict[str, float] | None = None,
+                physics_rate_hz: float = 500.0, where: str = "") -> World:
+    """Compile the car (with overrides) on the given friction surfaces."""
+    if not surfaces:
+        raise UserError(f"{where + ': ' if where else ''}the road has no surface")
+    for i, surface in enumerate(surfaces):
+        check_range(f"road surface {i} mu", surface.mu, 0.0, 2.0, where=where)
+        for box in surface.boxes:
+            if not (box.x_max > box.x_min and box.y_max > box.y_min):
+                raise UserError(f"{where + ': ' if where else ''}road surface {i} has an empty "
+                                f"rectangle {box}")
+    spec = mujoco.MjSpec.from_file(str(car_xml()))
+    apply_car_overrides(spec, car or {}, where)
+    spec.option.timestep = 1.0 / physics_rate_hz
+    spec.delete(spec.body("road"))
+
+    world_body = spec.worldbody
+    for k, surface in enumerate(surfaces):
+        body = world_body.add_body(name=f"surface_{k}")
+        for j, box in enumerate(surface.boxes):
+            body.add_geom(
+                name=f"surface_{k}_{j}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[(box.x_max - box.x_min) / 2, (box.y_max - box.y_min) / 2,
+                      ROAD_THICKNESS_M / 2],
+                pos=[(box.x_max + box.x_min) / 2, (box.y_max + box.y_min) / 2,
+                     -ROAD_THICKNESS_M / 2],
+                friction=[surface.mu, 0.005, 0.0001], condim=3, contype=1, conaffinity=2,
+                rgba=_mu_colour(surface.mu))
+    world_body.add_light(pos=[0, 0, 50], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+
+    contact_data = 1 | 2  # found, force
+    for w in WHEELS:
+        for k in range(len(surfaces)):
+            spec.add_sensor(name=f"{w}_on_surface_{k}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                            objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=f"{w}_tyre",
+                            reftype=mujoco.mjtObj.mjOBJ_BODY, refname=f"surface_{k}",
+                            intprm=[contact_data, 3, 1])  # reduce = netforce, num = 1
+    model = spec.compile()
+    geoms = [[model.geom(f"surface_{k}_{j}").id for j in range(len(s.boxes))]
+             for k, s in enumerate(surfaces)]
+    return World(model=model, surfaces=list(surfaces), surface_geoms=geoms)
