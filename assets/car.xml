@@ -22,7 +22,7 @@
     <numeric name="tyre_longitudinal_stiffness_n" data="150000"/>
     <numeric name="tyre_cornering_stiffness_n_per_rad" data="40000"/>
     <numeric name="tyre_nominal_load_n" data="4169.85"/>
-    <numeric name="tyre_load_sensitivity" data="0.0"/>
+    <numeric name="tyre_load_sensitivity" data="0.5"/>
     <numeric name="tyre_shape_factor" data="1.4"/>
     <numeric name="tyre_relaxation_length_longitudinal_m" data="0.15"/>
     <numeric name="tyre_relaxation_length_lateral_m" data="0.45"/>

@@ -14,6 +14,7 @@ mu is the friction of the road geom each wheel actually touches.
 from __future__ import annotations
 
 import dataclasses
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -104,8 +105,12 @@ class World:
 
 
 def build_world(surfaces: list[Surface], car: dict[str, float] | None = None,
-                physics_rate_hz: float = 500.0, where: str = "") -> World:
-    """Compile the car (with overrides) on the given friction surfaces."""
+                physics_rate_hz: float = 500.0, where: str = "",
+                edit: Callable[[mujoco.MjSpec], None] | None = None) -> World:
+    """Compile the car (with overrides) on the given friction surfaces.
+
+    ``edit``, if given, changes the spec last, before compilation (test rigs).
+    """
     if not surfaces:
         raise UserError(f"{where + ': ' if where else ''}the road has no surface")
     for i, surface in enumerate(surfaces):
@@ -117,7 +122,10 @@ def build_world(surfaces: list[Surface], car: dict[str, float] | None = None,
     spec = mujoco.MjSpec.from_file(str(car_xml()))
     apply_car_overrides(spec, car or {}, where)
     spec.option.timestep = 1.0 / physics_rate_hz
+    home = spec.key("home")
+    home_qpos = list(home.qpos)
     spec.delete(spec.body("road"))
+    home.qpos = home_qpos  # deleting a body clears keyframes
 
     world_body = spec.worldbody
     for k, surface in enumerate(surfaces):
@@ -140,6 +148,8 @@ def build_world(surfaces: list[Surface], car: dict[str, float] | None = None,
                             objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=f"{w}_tyre",
                             reftype=mujoco.mjtObj.mjOBJ_BODY, refname=f"surface_{k}",
                             intprm=[contact_data, 3, 1])  # reduce = netforce, num = 1
+    if edit is not None:
+        edit(spec)
     model = spec.compile()
     geoms = [[model.geom(f"surface_{k}_{j}").id for j in range(len(s.boxes))]
              for k, s in enumerate(surfaces)]
