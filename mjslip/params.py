@@ -160,24 +160,45 @@ def _set_mass(spec, value):
 
 
 def _set_yaw_inertia(spec, value):
-    # The unsprung bodies' share is found by compiling once with izz = 0.
     chassis = spec.body("chassis")
     inertia = np.array(chassis.inertia)
-    inertia[2] = 0.0
-    chassis.inertia = inertia
-    rest = vehicle_params(spec.compile()).yaw_inertia_kgm2
-    if value <= rest:
-        raise UserError(f"yaw_inertia_kgm2={value}: must exceed the unsprung share {rest:.0f} kg m^2")
-    inertia[2] = value - rest
+    unsprung_share = vehicle_params(spec.compile()).yaw_inertia_kgm2 - inertia[2]
+    inertia[2] = value - unsprung_share
+    # A body's principal inertias obey the triangle inequality.
+    low = max(unsprung_share + abs(inertia[1] - inertia[0]), unsprung_share)
+    high = unsprung_share + inertia[0] + inertia[1]
+    if not low < value <= high:
+        raise UserError(f"yaw_inertia_kgm2={value}: out of range for this chassis (roll and "
+                        f"pitch inertia {inertia[0]:g}, {inertia[1]:g}), allowed "
+                        f"({low:.0f}, {high:.0f}]")
     chassis.inertia = inertia
 
 
-def _set_axle_x(sign):
+def _unsprung_mass_x(spec) -> tuple[float, float, float, float]:
+    front = [w for w in WHEELS if w[0] == "f"]
+    rear = [w for w in WHEELS if w[0] == "r"]
+    mass = lambda ws: sum(spec.body(f"{w}_{p}").mass for w in ws for p in ("knuckle", "wheel"))
+    return (mass(front), spec.body("fl_knuckle").pos[0], mass(rear), spec.body("rl_knuckle").pos[0])
+
+
+def _set_axle(which: str):
+    """Place an axle at a distance from the whole car's centre of mass.
+
+    The knuckles move, and the chassis' own centre of mass moves so that the
+    whole car's stays at the chassis origin (where the cm and imu sites are).
+    """
     def apply(spec, value):
+        m_front, x_front, m_rear, x_rear = _unsprung_mass_x(spec)
+        chassis = spec.body("chassis")
+        x_chassis = chassis.ipos[0]
+        total = chassis.mass + m_front + m_rear
+        com = (chassis.mass * x_chassis + m_front * x_front + m_rear * x_rear) / total
+        a, b = x_front - com, com - x_rear
+        a, b = (value, b) if which == "front" else (a, value)
         for w in WHEELS:
-            if (w[0] == "f") == (sign > 0):
-                body = spec.body(f"{w}_knuckle")
-                body.pos = [sign * value, body.pos[1], body.pos[2]]
+            body = spec.body(f"{w}_knuckle")
+            body.pos = [a if w[0] == "f" else -b, body.pos[1], body.pos[2]]
+        chassis.ipos = [(m_rear * b - m_front * a) / chassis.mass, chassis.ipos[1], chassis.ipos[2]]
     return apply
 
 
@@ -198,15 +219,25 @@ def _set_wheel_radius(spec, value):
 
 
 def _set_cg_height(spec, value):
+    """Raise or lower the chassis so the whole car's centre of mass is at ``value``."""
     radius = spec.geom("fl_tyre").size[0]
+    chassis = spec.body("chassis")
+    unsprung = _unsprung_mass(spec)
+    z_chassis = (value * (chassis.mass + unsprung) - unsprung * radius) / chassis.mass
+    # The body shell's underside is 0.30 m below the chassis origin.
+    clearance = z_chassis - 0.30
+    if clearance < 0.10:
+        lowest = (chassis.mass * 0.40 + unsprung * radius) / (chassis.mass + unsprung)
+        raise UserError(f"cg_height_m={value}: ground clearance would be {clearance:.2f} m; "
+                        f"allowed: at least {lowest:.3f} m (0.10 m clearance)")
     key = spec.key("home")
     qpos = np.array(key.qpos)
-    qpos[2] = value
+    qpos[2] = z_chassis
     key.qpos = qpos
-    spec.body("chassis").pos = [0, 0, value]
+    chassis.pos = [0, 0, z_chassis]
     for w in WHEELS:
         body = spec.body(f"{w}_knuckle")
-        body.pos = [body.pos[0], body.pos[1], radius - value]
+        body.pos = [body.pos[0], body.pos[1], radius - z_chassis]
 
 
 def _set_steer_max(spec, value):
@@ -244,10 +275,8 @@ class Override:
 
 CAR_OVERRIDES: dict[str, Override] = {
     "mass_kg": Override(0, 20000, "total mass, kg", _set_mass),
-    "yaw_inertia_kgm2": Override(0, 50000, "yaw inertia about the centre of mass, kg m^2",
-                                 _set_yaw_inertia),
-    "cg_to_front_axle_m": Override(0, 5, "a: centre of mass to front axle, m", _set_axle_x(+1)),
-    "cg_to_rear_axle_m": Override(0, 5, "b: centre of mass to rear axle, m", _set_axle_x(-1)),
+    "cg_to_front_axle_m": Override(0, 5, "a: centre of mass to front axle, m", _set_axle("front")),
+    "cg_to_rear_axle_m": Override(0, 5, "b: centre of mass to rear axle, m", _set_axle("rear")),
     "track_m": Override(0.5, 3, "track width, m", _set_track),
     "wheel_radius_m": Override(0.05, 1.0, "wheel (rolling) radius, m", _set_wheel_radius),
     "cg_height_m": Override(0.2, 1.5, "centre-of-mass height at rest, m", _set_cg_height),
@@ -268,7 +297,7 @@ CAR_OVERRIDES: dict[str, Override] = {
                                               _set_numeric("tyre_longitudinal_stiffness_n")),
     "tyre_cornering_stiffness_n_per_rad": Override(
         0, 1e7, "C_alpha per tyre, N/rad", _set_numeric("tyre_cornering_stiffness_n_per_rad")),
-    "tyre_load_sensitivity": Override(0, 0.9, "load sensitivity eps of the stiffness",
+    "tyre_load_sensitivity": Override(0, 1.0, "load sensitivity eps of the stiffness",
                                       _set_numeric("tyre_load_sensitivity"), low_open=False),
     "tyre_shape_factor": Override(1.0, 2.0, "Magic Formula shape factor C",
                                   _set_numeric("tyre_shape_factor")),
@@ -279,6 +308,8 @@ CAR_OVERRIDES: dict[str, Override] = {
         0.01, 3, "sigma_y, m", _set_numeric("tyre_relaxation_length_lateral_m"), low_open=False),
     "tyre_rolling_resistance": Override(0, 0.1, "rolling-resistance coefficient",
                                         _set_numeric("tyre_rolling_resistance"), low_open=False),
+    "yaw_inertia_kgm2": Override(0, 50000, "yaw inertia about the centre of mass, kg m^2",
+                                 _set_yaw_inertia),
 }
 
 
@@ -298,11 +329,36 @@ def check_range(key: str, value, low: float, high: float, low_open: bool = True,
 
 
 def apply_car_overrides(spec: mujoco.MjSpec, overrides: dict[str, float], where: str = "") -> None:
-    """Apply named car overrides to the spec, validating each key and value."""
-    for key, value in overrides.items():
+    """Apply named car overrides to the spec, validating each key and value.
+
+    They apply in the order of ``CAR_OVERRIDES`` (mass before geometry, yaw
+    inertia last), whatever order they were given in. The ``cm`` and ``imu``
+    sites are then put at the whole car's centre of mass.
+    """
+    prefix = f"{where}: " if where else ""
+    for key in overrides:
         if key not in CAR_OVERRIDES:
-            raise UserError(f"{where + ': ' if where else ''}unknown car parameter {key!r}; "
+            raise UserError(f"{prefix}unknown car parameter {key!r}; "
                             f"allowed: {', '.join(sorted(CAR_OVERRIDES))}")
-        override = CAR_OVERRIDES[key]
-        override.apply(spec, check_range(key, value, override.low, override.high,
-                                         override.low_open, where))
+    for key, override in CAR_OVERRIDES.items():
+        if key not in overrides:
+            continue
+        number = check_range(key, overrides[key], override.low, override.high,
+                             override.low_open, where)
+        try:
+            override.apply(spec, number)
+        except UserError as exc:
+            raise UserError(f"{prefix}car.{exc}") from None
+    _place_cm_sites(spec)
+
+
+def _place_cm_sites(spec: mujoco.MjSpec) -> None:
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    chassis = model.body("chassis").id
+    offset = data.xmat[chassis].reshape(3, 3).T @ (data.subtree_com[chassis] - data.xpos[chassis])
+    for name in ("cm", "imu"):
+        spec.site(name).pos = offset

@@ -150,7 +150,11 @@ def build_world(surfaces: list[Surface], car: dict[str, float] | None = None,
                             intprm=[contact_data, 3, 1])  # reduce = netforce, num = 1
     if edit is not None:
         edit(spec)
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise UserError(f"{where + ': ' if where else ''}the car model does not compile with "
+                        f"these parameters: {exc}") from None
     geoms = [[model.geom(f"surface_{k}_{j}").id for j in range(len(s.boxes))]
              for k, s in enumerate(surfaces)]
     return World(model=model, surfaces=list(surfaces), surface_geoms=geoms)
