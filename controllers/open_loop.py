@@ -77,12 +77,16 @@ class OpenLoopDriver:
 
     name = "open-loop"
 
-    def __init__(self, params: VehicleParams, target_speed_mps: float, steer: SteerProgramme):
+    def __init__(self, params: VehicleParams, target_speed_mps, steer: SteerProgramme):
+        """target_speed_mps: a number, or a function of time (s) giving it."""
         self.params = params
         self.steer = steer
-        self.speed = SpeedHold(params, target_speed_mps)
+        self.speed_ref = (target_speed_mps if callable(target_speed_mps)
+                          else (lambda t, v=target_speed_mps: v))
+        self.speed = SpeedHold(params, self.speed_ref(0.0))
 
     def act(self, t_s: float, sensors: dict[str, float], dt_s: float):
         """Return (steer_rad, torque_nm[4]) for this control tick."""
+        self.speed.target_mps = self.speed_ref(t_s)
         force = self.speed.force_n(sensors["sensor_vx_mps"], dt_s)
         return self.steer.angle_rad(t_s), wheel_torques(force, self.params)

@@ -119,7 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu", type=float, help="road friction coefficient")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario field (dotted key), e.g. steer.kind=step")
-    p.add_argument("--controller", default="open-loop")
+    p.add_argument("--controller", default="driver")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--noise", choices=("default", "none"))
     p.add_argument("--out", help="run directory (new or empty); default runs/NAME-seedN-TIME")

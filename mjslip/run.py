@@ -7,7 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mjslip.controllers.open_loop import OpenLoopDriver
+import dataclasses
+
+from mjslip.controllers.open_loop import OpenLoopDriver, SteerProgramme
+from mjslip.controllers.path_follower import PathFollower
 from mjslip import logs, plots
 from mjslip.car import CarPhysics
 from mjslip.errors import UserError
@@ -16,7 +19,8 @@ from mjslip.scenario import Scenario
 from mjslip.sim import Episode, Simulation
 from mjslip.world import build_world
 
-CONTROLLERS = ("open-loop",)
+CONTROLLERS = ("driver",)
+"""``driver``: the scenario's reference (open-loop steering or path following)."""
 
 
 def metrics(log: dict[str, np.ndarray]) -> dict[str, float]:
@@ -35,13 +39,27 @@ def metrics(log: dict[str, np.ndarray]) -> dict[str, float]:
     }
 
 
+def speed_profile(scenario: Scenario):
+    """Reference speed against time, m/s: speed_phases, or speed_kmh throughout."""
+    phases = scenario.reference.speed_phases
+    if not phases:
+        return scenario.speed_mps
+    t = np.array([p[0] for p in phases])
+    v = np.array([p[1] for p in phases]) / 3.6
+    return lambda t_s: float(np.interp(t_s, t, v))
+
+
 def make_controller(name: str, car: CarPhysics, scenario: Scenario):
-    if name == "open-loop":
-        return OpenLoopDriver(car.params, scenario.speed_mps, scenario.steer)
-    raise UserError(f"--controller {name!r}: unknown; allowed: {', '.join(CONTROLLERS)}")
+    if name != "driver":
+        raise UserError(f"--controller {name!r}: unknown; allowed: {', '.join(CONTROLLERS)}")
+    if scenario.reference.kind == "path":
+        return PathFollower(car.params, scenario.reference_path(), speed_profile(scenario),
+                            ay_max_g=scenario.reference.ay_max_g)
+    steer = SteerProgramme(**dataclasses.asdict(scenario.steer))
+    return OpenLoopDriver(car.params, speed_profile(scenario), steer)
 
 
-def simulate(scenario: Scenario, seed: int = 0, controller: str = "open-loop"):
+def simulate(scenario: Scenario, seed: int = 0, controller: str = "driver"):
     """Run the scenario once; returns (episode, car)."""
     world = build_world(scenario.surfaces(), scenario.car, scenario.sim.physics_rate_hz,
                         where=scenario.source)

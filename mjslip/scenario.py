@@ -1,132 +1,284 @@
-"""Scenarios: one TOML file each, validated on load into typed objects.
+"""Scenarios: one TOML file each, validated on load into typed, frozen objects.
 
 A scenario is a registered name (a file in ``scenarios/``) or the path of a
 TOML file. ``--speed``, ``--mu`` and ``--set key=value`` (dotted keys, e.g.
-``steer.kind=step``, ``car.mass_kg=1500``) override any field. Every error
-names the file, the key, the value and what is allowed.
+``steer.kind=step``, ``car.mass_kg=1500``, ``road.lanes=2``) override any
+field. Every error names the file, the key, the value and what is allowed.
+
+The world is a flat proving-ground pad covering the road with a margin; the
+road (centreline, lanes) is drawn on it and the driver follows a reference
+on it. The pad is made of friction surfaces (``mjslip.world``): uniform,
+split (left / right of the centreline's start line y = 0), a step in x, or
+rectangular patches. Leaving the pad stops the run with an error; leaving a
+lane is a metric.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import tomllib
-from pathlib import Path
+import typing
+from pathlib import Path as FilePath
 from typing import Any
 
-from mjslip.controllers.open_loop import SteerProgramme
 from mjslip.errors import UserError
 from mjslip.params import CAR_OVERRIDES, check_range
+from mjslip.path import Path, Segment
 from mjslip.resources import data_dir
 from mjslip import world as world_mod
 
-STEER_KINDS = ("none", "constant", "step", "sine", "ramp")
-FRICTION_KINDS = ("uniform", "split", "step")
+
+def field(default, doc: str, low=None, high=None, low_open=True, choices=None):
+    """A dataclass field with a doc line and its allowed values."""
+    meta = {"doc": doc, "range": None if low is None else (low, high, low_open), "choices": choices}
+    if isinstance(default, (list, dict)):
+        return dataclasses.field(default_factory=lambda: type(default)(default), metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+@dataclasses.dataclass(frozen=True)
+class SegmentSpec:
+    kind: str = field("straight", "straight | arc | clothoid",
+                      choices=("straight", "arc", "clothoid"))
+    length_m: float = field(0.0, "length, m (arcs: 0 = from radius and angle)", 0.0, 1e5, False)
+    radius_m: float = field(0.0, "arc radius, m, > 0 left, < 0 right", -1e5, 1e5)
+    angle_deg: float = field(0.0, "arc angle, deg", 0.0, 3600.0, False)
+    curvature_start: float = field(0.0, "clothoid start curvature, 1/m", -1.0, 1.0, False)
+    curvature_end: float = field(0.0, "clothoid end curvature, 1/m", -1.0, 1.0, False)
+
+
+@dataclasses.dataclass(frozen=True)
+class PatchSpec:
+    x_min: float = field(0.0, "m", -1e5, 1e5, False)
+    x_max: float = field(0.0, "m", -1e5, 1e5, False)
+    y_min: float = field(0.0, "m", -1e5, 1e5, False)
+    y_max: float = field(0.0, "m", -1e5, 1e5, False)
+    mu: float = field(0.3, "friction on the patch", 0.0, 2.0)
 
 
 @dataclasses.dataclass(frozen=True)
 class Road:
-    friction: str = "uniform"
-    """uniform | split (left mu, right mu_other) | step (mu, then mu_other beyond step_x_m)."""
-    mu: float = 1.0
-    mu_other: float = 0.3
-    step_x_m: float = 100.0
-    length_m: float = 0.0
-    """Road length ahead of the start, m; 0 = speed x duration + 200 m."""
-    width_m: float = 400.0
+    segments: tuple = field((SegmentSpec(),),
+                            "centreline segments from (0, 0) heading +x; a straight of length 0 "
+                            "is as long as the run needs")
+    lanes: int = field(1, "number of lanes (lane 0 on the right, centred on the centreline "
+                          "when there is one lane)", 1, 6, False)
+    lane_width_m: float = field(3.5, "lane width, m", 1.5, 10.0)
+    width_m: float = field(0.0, "pad width across the road, m; 0 = lanes + 2 x margin", 0.0, 1e4,
+                           False)
+    margin_m: float = field(30.0, "pad beyond the road on every side, m", 2.0, 5000.0, False)
+    friction: str = field("uniform", "uniform | split | step | patches",
+                          choices=("uniform", "split", "step", "patches"))
+    mu: float = field(1.0, "road friction coefficient", 0.0, 2.0)
+    mu_other: float = field(0.3, "split: right side (y < 0); step: beyond step_x_m", 0.0, 2.0)
+    step_x_m: float = field(100.0, "x of the mu step, m", -1e5, 1e5, False)
+    patches: tuple = field((), "patches of other friction on the base mu (later ones win)")
+
+
+@dataclasses.dataclass(frozen=True)
+class Steer:
+    kind: str = field("none", "open-loop programme: none | constant | step | sine | ramp",
+                      choices=("none", "constant", "step", "sine", "ramp"))
+    amplitude_rad: float = field(0.0, "road-wheel angle (ramp: rate, rad/s)", -1.2, 1.2, False)
+    start_s: float = field(0.0, "start time, s", 0.0, 3600.0, False)
+    frequency_hz: float = field(0.5, "sine frequency, Hz", 0.0, 20.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference:
+    kind: str = field("open-loop", "open-loop (steer programme) | path (the driver follows it)",
+                      choices=("open-loop", "path"))
+    lane: int = field(0, "lane the path follows when no waypoints are given", 0, 5, False)
+    waypoints: tuple = field((), "[[x, y], ...] with increasing x, joined by cosine blends")
+    speed_phases: tuple = field((), "[[t_s, speed_kmh], ...] piecewise-linear speed; "
+                                    "empty = speed_kmh throughout")
+    ay_max_g: float = field(0.6, "curvature speed limit of the driver, g", 0.05, 2.0)
 
 
 @dataclasses.dataclass(frozen=True)
 class SimSettings:
-    physics_rate_hz: float = 500.0
-    """MuJoCo step rate, Hz (the tyre model runs every step)."""
-    control_rate_hz: float = 100.0
-    """Sensor, estimator, controller and log rate, Hz; divides the physics rate."""
-    noise: str = "default"
-    """Sensor noise model: default | none."""
+    physics_rate_hz: float = field(500.0, "MuJoCo step rate, Hz (tyre model every step)",
+                                   50.0, 20000.0, False)
+    control_rate_hz: float = field(100.0, "sensor, controller and log rate, Hz; divides the "
+                                          "physics rate", 1.0, 20000.0, False)
+    noise: str = field("default", "sensor noise model: default | none",
+                       choices=("default", "none"))
 
 
 @dataclasses.dataclass(frozen=True)
 class Scenario:
-    name: str = ""
-    description: str = ""
-    duration_s: float = 10.0
-    speed_kmh: float = 80.0
-    road: Road = Road()
-    steer: SteerProgramme = SteerProgramme()
-    sim: SimSettings = SimSettings()
-    car: dict = dataclasses.field(default_factory=dict)
-    source: str = ""
+    name: str = field("", "scenario name (default: the file's stem)")
+    description: str = field("", "one line")
+    duration_s: float = field(10.0, "simulated time, s", 0.0, 3600.0)
+    speed_kmh: float = field(80.0, "entry and target speed, km/h", 0.0, 300.0, False)
+    road: Road = field(Road(), "road geometry and friction")
+    steer: Steer = field(Steer(), "open-loop steering programme")
+    reference: Reference = field(Reference(), "what the driver follows")
+    sim: SimSettings = field(SimSettings(), "rates and noise")
+    car: dict = field({}, "car parameter overrides (see `mjslip car --json`)")
+    source: str = field("", "the file it came from (set on load)")
 
     @property
     def speed_mps(self) -> float:
         return self.speed_kmh / 3.6
 
-    def surfaces(self) -> list[world_mod.Surface]:
-        r = self.road
-        length = r.length_m or self.speed_mps * self.duration_s + 200.0
-        half = r.width_m / 2
-        if r.friction == "uniform":
-            return world_mod.uniform(r.mu, -30.0, length, half)
-        if r.friction == "split":
-            return world_mod.split_mu(r.mu, r.mu_other, -30.0, length, half)
-        return world_mod.mu_step(r.mu, r.mu_other, r.step_x_m, -30.0, length, half)
-
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    # --- geometry -------------------------------------------------------------
+    def centreline(self) -> Path:
+        needed = self.speed_mps * self.duration_s + 100.0
+        segments = [Segment(**dataclasses.asdict(s)) for s in self.road.segments]
+        if len(segments) == 1 and segments[0].kind == "straight" and segments[0].length_m == 0:
+            segments = [Segment("straight", needed)]
+        return Path.from_segments(segments)
 
-_RANGES = {
-    "duration_s": (0.0, 3600.0), "speed_kmh": (0.0, 300.0, False),
-    "road.mu": (0.0, 2.0), "road.mu_other": (0.0, 2.0), "road.length_m": (0.0, 1e5, False),
-    "road.width_m": (1.0, 1e4), "road.step_x_m": (-1e5, 1e5),
-    "steer.amplitude_rad": (-1.2, 1.2, False), "steer.start_s": (0.0, 3600.0, False),
-    "steer.frequency_hz": (0.0, 20.0),
-    "sim.physics_rate_hz": (50.0, 20000.0, False), "sim.control_rate_hz": (1.0, 20000.0, False),
-}
-_CHOICES = {"road.friction": FRICTION_KINDS, "steer.kind": STEER_KINDS,
-            "sim.noise": ("default", "none")}
+    def lane_offset_m(self, lane: int) -> float:
+        """Lateral offset of a lane's centre from the centreline, left positive."""
+        r = self.road
+        return (lane - (r.lanes - 1) / 2) * r.lane_width_m
+
+    def reference_path(self) -> Path:
+        if self.reference.waypoints:
+            return Path.from_waypoints([tuple(p) for p in self.reference.waypoints])
+        return self.centreline().offset(self.lane_offset_m(self.reference.lane))
+
+    def surfaces(self) -> list[world_mod.Surface]:
+        r = self.road
+        line = self.centreline()
+        half_road = r.lanes * r.lane_width_m / 2
+        pad = max(r.margin_m, r.width_m / 2 - half_road)
+        area = world_mod.Box(float(line.x.min()) - half_road - pad,
+                             float(line.x.max()) + half_road + pad,
+                             float(line.y.min()) - half_road - pad,
+                             float(line.y.max()) + half_road + pad)
+        if r.friction == "uniform":
+            return [world_mod.Surface(r.mu, (area,))]
+        if r.friction == "split":
+            patch = world_mod.Box(area.x_min, area.x_max, area.y_min, 0.0)
+            return world_mod.patches(r.mu, area, [(patch, r.mu_other)])
+        if r.friction == "step":
+            patch = world_mod.Box(r.step_x_m, area.x_max, area.y_min, area.y_max)
+            return world_mod.patches(r.mu, area, [(patch, r.mu_other)])
+        return world_mod.patches(r.mu, area, [(world_mod.Box(p.x_min, p.x_max, p.y_min, p.y_max),
+                                               p.mu) for p in r.patches])
+
+
+# --- loading and validation ----------------------------------------------------
+
+_ITEM_TYPES = {("Road", "segments"): SegmentSpec, ("Road", "patches"): PatchSpec}
+
+
+def _number(dotted, value, meta, where, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise UserError(f"{where}: {dotted}={value!r} must be {'an integer' if integer else 'a number'}")
+    if integer and value != int(value):
+        raise UserError(f"{where}: {dotted}={value!r} must be an integer")
+    if meta.get("range"):
+        check_range(dotted, value, *meta["range"], where=where)
+    return int(value) if integer else float(value)
+
+
+def _pairs(dotted, value, where):
+    if not isinstance(value, list) or not all(
+            isinstance(p, list) and len(p) == 2 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in p)
+            for p in value):
+        raise UserError(f"{where}: {dotted}={value!r} must be a list of [number, number] pairs")
+    return tuple((float(a), float(b)) for a, b in value)
 
 
 def _build(cls, table: dict, prefix: str, where: str):
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    if not isinstance(table, dict):
+        raise UserError(f"{where}: {prefix.rstrip('.') or 'scenario'} must be a table, "
+                        f"got {table!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
     values = {}
     for key, value in table.items():
         dotted = f"{prefix}{key}"
-        if key not in fields or key == "source":
+        if key not in fields:
             raise UserError(f"{where}: unknown key {dotted!r}; allowed: "
-                            f"{', '.join(prefix + k for k in fields if k != 'source')}")
-        default = fields[key].default
-        if dataclasses.is_dataclass(default):
-            if not isinstance(value, dict):
-                raise UserError(f"{where}: {dotted} must be a table, got {value!r}")
-            values[key] = _build(type(default), value, dotted + ".", where)
-        elif key == "car":
-            if not isinstance(value, dict):
-                raise UserError(f"{where}: car must be a table, got {value!r}")
-            for car_key, car_value in value.items():
-                if car_key not in CAR_OVERRIDES:
-                    raise UserError(f"{where}: unknown car parameter 'car.{car_key}'; allowed: "
-                                    + ", ".join(f"car.{k}" for k in sorted(CAR_OVERRIDES)))
-                o = CAR_OVERRIDES[car_key]
-                check_range(f"car.{car_key}", car_value, o.low, o.high, o.low_open, where)
-            values[key] = dict(value)
-        elif isinstance(default, str):
+                            f"{', '.join(prefix + k for k in fields)}")
+        meta, kind = fields[key].metadata, hints[key]
+        if dataclasses.is_dataclass(kind):
+            values[key] = _build(kind, value, dotted + ".", where)
+        elif kind is dict:
+            values[key] = _car(value, where)
+        elif kind is str:
             if not isinstance(value, str):
                 raise UserError(f"{where}: {dotted}={value!r} must be a string")
-            if dotted in _CHOICES and value not in _CHOICES[dotted]:
+            if meta.get("choices") and value not in meta["choices"]:
                 raise UserError(f"{where}: {dotted}={value!r}; allowed: "
-                                f"{', '.join(_CHOICES[dotted])}")
+                                f"{', '.join(meta['choices'])}")
             values[key] = value
-        else:
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise UserError(f"{where}: {dotted}={value!r} must be a number")
-            if dotted in _RANGES:
-                check_range(dotted, value, *_RANGES[dotted], where=where)
-            values[key] = float(value)
+        elif kind is int:
+            values[key] = _number(dotted, value, meta, where, integer=True)
+        elif kind is float:
+            values[key] = _number(dotted, value, meta, where)
+        elif (cls.__name__, key) in _ITEM_TYPES:
+            if not isinstance(value, list):
+                raise UserError(f"{where}: {dotted}={value!r} must be a list of tables")
+            item = _ITEM_TYPES[(cls.__name__, key)]
+            values[key] = tuple(_build(item, v, f"{dotted}[{i}].", where)
+                                for i, v in enumerate(value))
+        else:  # waypoints, speed_phases
+            values[key] = _pairs(dotted, value, where)
     return cls(**values)
 
 
-def registered() -> dict[str, Path]:
+def _car(value, where):
+    if not isinstance(value, dict):
+        raise UserError(f"{where}: car must be a table, got {value!r}")
+    for key, number in value.items():
+        if key not in CAR_OVERRIDES:
+            raise UserError(f"{where}: unknown car parameter 'car.{key}'; allowed: "
+                            + ", ".join(f"car.{k}" for k in sorted(CAR_OVERRIDES)))
+        o = CAR_OVERRIDES[key]
+        check_range(f"car.{key}", number, o.low, o.high, o.low_open, where)
+    return dict(value)
+
+
+def _check(scenario: Scenario, where: str) -> None:
+    sim = scenario.sim
+    ratio = sim.physics_rate_hz / sim.control_rate_hz
+    if ratio < 1:
+        raise UserError(f"{where}: sim.control_rate_hz={sim.control_rate_hz:g} is above "
+                        f"sim.physics_rate_hz={sim.physics_rate_hz:g}; allowed: at most the "
+                        "physics rate")
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise UserError(f"{where}: sim.control_rate_hz={sim.control_rate_hz:g} must divide "
+                        f"sim.physics_rate_hz={sim.physics_rate_hz:g} (a whole number of "
+                        "physics steps per control tick)")
+    road = scenario.road
+    for i, seg in enumerate(road.segments):
+        bad = ((seg.kind == "arc" and (seg.radius_m == 0 or (seg.length_m == 0
+                                                              and seg.angle_deg == 0)))
+               or (seg.kind != "arc" and seg.length_m == 0 and len(road.segments) > 1))
+        if bad:
+            raise UserError(f"{where}: road.segments[{i}] ({seg.kind}) has no length; an arc "
+                            "needs radius_m and angle_deg or length_m, others length_m")
+    if scenario.reference.lane >= road.lanes:
+        raise UserError(f"{where}: reference.lane={scenario.reference.lane} but the road has "
+                        f"{road.lanes} lane(s); allowed: 0..{road.lanes - 1}")
+    for i, p in enumerate(road.patches):
+        if not (p.x_max > p.x_min and p.y_max > p.y_min):
+            raise UserError(f"{where}: road.patches[{i}] is empty: need x_max > x_min and "
+                            "y_max > y_min")
+    if scenario.centreline().self_intersects():
+        raise UserError(f"{where}: road.segments: the centreline intersects itself; allowed: "
+                        "a road that does not cross itself")
+    for name, pairs in (("reference.waypoints", scenario.reference.waypoints),
+                        ("reference.speed_phases", scenario.reference.speed_phases)):
+        xs = [p[0] for p in pairs]
+        if any(b <= a for a, b in zip(xs, xs[1:])):
+            raise UserError(f"{where}: {name} must have strictly increasing first values, "
+                            f"got {list(pairs)}")
+    if scenario.reference.waypoints and len(scenario.reference.waypoints) < 2:
+        raise UserError(f"{where}: reference.waypoints needs at least two points")
+
+
+def registered() -> dict[str, FilePath]:
     """Scenario name -> file, for every TOML file in ``scenarios/``."""
     return {p.stem: p for p in sorted(data_dir("scenarios").glob("*.toml"))}
 
@@ -151,7 +303,7 @@ def _set_dotted(table: dict, dotted: str, value: Any) -> None:
 def load(name_or_path: str, speed_kmh: float | None = None, mu: float | None = None,
          sets: list[str] | tuple[str, ...] = ()) -> Scenario:
     """Load, override and validate a scenario."""
-    path = Path(name_or_path)
+    path = FilePath(name_or_path)
     if not (path.suffix == ".toml" and path.exists()):
         known = registered()
         if name_or_path not in known:
@@ -169,21 +321,9 @@ def load(name_or_path: str, speed_kmh: float | None = None, mu: float | None = N
         table.setdefault("road", {})["mu"] = mu
     for item in sets:
         key, sep, text = item.partition("=")
-        if not sep or not key:
+        if not sep or not key.strip():
             raise UserError(f"--set {item!r}: expected KEY=VALUE")
         _set_dotted(table, key.strip(), _parse_value(text.strip()))
     scenario = _build(Scenario, table, "", str(path))
-    _check_rates(scenario.sim, str(path))
+    _check(scenario, str(path))
     return dataclasses.replace(scenario, source=str(path))
-
-
-def _check_rates(sim: SimSettings, where: str) -> None:
-    ratio = sim.physics_rate_hz / sim.control_rate_hz
-    if ratio < 1:
-        raise UserError(f"{where}: sim.control_rate_hz={sim.control_rate_hz:g} is above "
-                        f"sim.physics_rate_hz={sim.physics_rate_hz:g}; allowed: at most the "
-                        "physics rate")
-    if abs(ratio - round(ratio)) > 1e-9:
-        raise UserError(f"{where}: sim.control_rate_hz={sim.control_rate_hz:g} must divide "
-                        f"sim.physics_rate_hz={sim.physics_rate_hz:g} (a whole number of "
-                        "physics steps per control tick)")

@@ -1,0 +1,152 @@
+"""Plane curves for roads and reference paths, sampled at a fixed arc-length step.
+
+A path is built from segments, each with a curvature that varies linearly
+along its length: ``straight`` (0), ``arc`` (1/R, left positive), or
+``clothoid`` (from ``curvature_start`` to ``curvature_end``). One mechanism
+integrates them all: heading psi(s) = psi0 + int kappa ds, and
+(x, y) = int (cos psi, sin psi) ds, with the midpoint rule on a fine step.
+Waypoint paths (lane changes, slalom weaves) join knots (x_i, y_i), x
+increasing, with cosine blends of y, so heading is continuous and the path
+is flat at every knot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mjslip.errors import UserError
+
+STEP_M = 0.1
+
+
+@dataclasses.dataclass(frozen=True)
+class Segment:
+    kind: str = "straight"
+    """straight | arc | clothoid."""
+    length_m: float = 0.0
+    """Length (straight, clothoid); for an arc, 0 = from angle_deg and radius_m."""
+    radius_m: float = 0.0
+    """Arc radius, m, > 0 turns left, < 0 right."""
+    angle_deg: float = 0.0
+    """Arc angle, deg (> 0)."""
+    curvature_start: float = 0.0
+    """Clothoid curvature at its start, 1/m (left positive)."""
+    curvature_end: float = 0.0
+    """Clothoid curvature at its end, 1/m."""
+
+    def curvature_and_length(self) -> tuple[float, float, float]:
+        if self.kind == "straight":
+            return 0.0, 0.0, self.length_m
+        if self.kind == "arc":
+            length = self.length_m or abs(self.radius_m) * np.radians(self.angle_deg)
+            return 1.0 / self.radius_m, 1.0 / self.radius_m, length
+        return self.curvature_start, self.curvature_end, self.length_m
+
+
+@dataclasses.dataclass
+class Path:
+    """A sampled plane curve: arc length s, position, heading and curvature."""
+
+    s: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    psi: np.ndarray
+    kappa: np.ndarray
+
+    @property
+    def length_m(self) -> float:
+        return float(self.s[-1])
+
+    @classmethod
+    def from_segments(cls, segments: list[Segment], x0: float = 0.0, y0: float = 0.0,
+                      psi0: float = 0.0) -> "Path":
+        kappa_parts = []
+        for seg in segments:
+            k0, k1, length = seg.curvature_and_length()
+            n = max(int(np.ceil(length / STEP_M)), 1)
+            frac = (np.arange(n) + 0.5) / n
+            kappa_parts.append((k0 + (k1 - k0) * frac, np.full(n, length / n)))
+        kappa_mid = np.concatenate([k for k, _ in kappa_parts])
+        ds = np.concatenate([d for _, d in kappa_parts])
+        psi = psi0 + np.concatenate([[0.0], np.cumsum(kappa_mid * ds)])
+        psi_mid = 0.5 * (psi[1:] + psi[:-1])
+        x = x0 + np.concatenate([[0.0], np.cumsum(np.cos(psi_mid) * ds)])
+        y = y0 + np.concatenate([[0.0], np.cumsum(np.sin(psi_mid) * ds)])
+        s = np.concatenate([[0.0], np.cumsum(ds)])
+        kappa = np.concatenate([kappa_mid[:1], 0.5 * (kappa_mid[1:] + kappa_mid[:-1]),
+                                kappa_mid[-1:]])
+        return cls(s, x, y, psi, kappa)
+
+    @classmethod
+    def from_waypoints(cls, points: list[tuple[float, float]]) -> "Path":
+        """Knots with increasing x joined by cosine blends of y."""
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
+            raise UserError(f"waypoints must be a list of at least two [x, y] pairs, got {points}")
+        if np.any(np.diff(pts[:, 0]) <= 0):
+            raise UserError(f"waypoints must have strictly increasing x, got {points}")
+        x = np.arange(pts[0, 0], pts[-1, 0] + STEP_M / 2, STEP_M / 2)
+        i = np.clip(np.searchsorted(pts[:, 0], x, side="right") - 1, 0, len(pts) - 2)
+        t = (x - pts[i, 0]) / (pts[i + 1, 0] - pts[i, 0])
+        y = pts[i, 1] + (pts[i + 1, 1] - pts[i, 1]) * (1 - np.cos(np.pi * t)) / 2
+        return cls.from_xy(x, y)
+
+    @classmethod
+    def from_xy(cls, x: np.ndarray, y: np.ndarray) -> "Path":
+        ds = np.hypot(np.diff(x), np.diff(y))
+        s = np.concatenate([[0.0], np.cumsum(ds)])
+        psi = np.unwrap(np.arctan2(np.gradient(y), np.gradient(x)))
+        kappa = np.gradient(psi) / np.maximum(np.gradient(s), 1e-9)
+        return cls(s, x, y, psi, kappa)
+
+    def offset(self, lateral_m: float) -> "Path":
+        """The parallel curve lateral_m to the left."""
+        x = self.x - lateral_m * np.sin(self.psi)
+        y = self.y + lateral_m * np.cos(self.psi)
+        return Path.from_xy(x, y)
+
+    def at(self, s_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position and heading at arc length s (clamped to the ends)."""
+        s_m = np.clip(s_m, 0.0, self.length_m)
+        return (np.interp(s_m, self.s, self.x), np.interp(s_m, self.s, self.y),
+                np.interp(s_m, self.s, self.psi))
+
+    def project(self, x: float, y: float, s_hint: float | None = None,
+                window_m: float = 30.0) -> tuple[float, float]:
+        """(s, lateral offset, left positive) of the nearest path point.
+
+        With s_hint only the window around it is searched, so a path that
+        comes back near itself is followed, not jumped.
+        """
+        if s_hint is None:
+            lo, hi = 0, len(self.s)
+        else:
+            lo = int(np.searchsorted(self.s, s_hint - window_m))
+            hi = int(np.searchsorted(self.s, s_hint + window_m)) + 1
+        dx, dy = x - self.x[lo:hi], y - self.y[lo:hi]
+        i = lo + int(np.argmin(dx * dx + dy * dy))
+        lateral = -(x - self.x[i]) * np.sin(self.psi[i]) + (y - self.y[i]) * np.cos(self.psi[i])
+        along = (x - self.x[i]) * np.cos(self.psi[i]) + (y - self.y[i]) * np.sin(self.psi[i])
+        return float(np.clip(self.s[i] + along, 0.0, self.length_m)), float(lateral)
+
+    def self_intersects(self, spacing_m: float = 2.0) -> bool:
+        """Whether the curve crosses itself (segments not adjacent)."""
+        idx = np.unique(np.append(np.searchsorted(self.s, np.arange(0, self.length_m, spacing_m)),
+                                  len(self.s) - 1))
+        p = np.stack([self.x[idx], self.y[idx]], axis=1)
+        a, b = p[:-1], p[1:]
+        n = len(a)
+        if n < 3:
+            return False
+        d = b - a
+        # Segment i against segment j: solve a_i + t d_i = a_j + u d_j.
+        cross = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
+        diff = a[None, :, :] - a[:, None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (diff[..., 0] * d[None, :, 1] - diff[..., 1] * d[None, :, 0]) / cross
+            u = (diff[..., 0] * d[:, None, 1] - diff[..., 1] * d[:, None, 0]) / cross
+        hit = (t > 0) & (t < 1) & (u > 0) & (u < 1)
+        far = np.abs(np.arange(n)[:, None] - np.arange(n)[None, :]) > 1
+        return bool(np.any(hit & far))
