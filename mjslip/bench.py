@@ -12,7 +12,9 @@ same initial state (``CarPhysics.reset``) for the same number of physics
 steps: no tyre forces, no Python per step. ``ratio`` = closed / bare is the
 share of bare MuJoCo speed the closed loop keeps.
 
-Both figures are medians over ``repeats`` timed runs.
+Both figures are medians over ``repeats`` timed runs, the two kinds
+interleaved; ``*_cpu`` are the same from process CPU time. Everything runs
+in this process and thread (one core).
 """
 
 from __future__ import annotations
@@ -37,22 +39,29 @@ SCENARIO = "straight"
 DURATION_S = 20.0
 
 
-def _closed_loop_once(sc, car: CarPhysics, out_root: Path, index: int) -> tuple[float, float]:
-    """One logged drive; returns (simulated s, wall s)."""
-    start = time.perf_counter()
+def _controller_name() -> str:
+    """The controller a plain ``mjslip run`` uses (the scenario's driver)."""
+    return run_mod.CONTROLLERS[0]
+
+
+def _closed_loop_once(sc, car: CarPhysics, out_dir: Path) -> tuple[int, float, float]:
+    """One logged drive; returns (physics steps, wall s, CPU s)."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    name = _controller_name()
     sim = Simulation(car, sc.sim.control_rate_hz, sc.sim.noise, seed=0)
-    episode = sim.run(run_mod.make_controller("open-loop", car, sc), sc.duration_s, sc.speed_mps)
-    info = run_mod.summary(sc, episode, car, 0, "open-loop")
-    run_mod.write_run(out_root / f"run{index}", sc, episode, info, with_plots=False)
-    return episode.sim_time_s, time.perf_counter() - start
+    episode = sim.run(run_mod.make_controller(name, car, sc), sc.duration_s, sc.speed_mps)
+    info = run_mod.summary(sc, episode, car, 0, name)
+    run_mod.write_run(out_dir, sc, episode, info, with_plots=False)
+    steps = (episode.table.shape[0] - 1) * sim.substeps
+    return steps, time.perf_counter() - wall, time.process_time() - cpu
 
 
 def _bare_once(model: mujoco.MjModel, data: mujoco.MjData, state0: np.ndarray, nstep: int,
-               state_out: np.ndarray, sensor_out: np.ndarray) -> float:
-    """Wall seconds of nstep MuJoCo steps from state0 (outputs preallocated)."""
-    start = time.perf_counter()
+               state_out: np.ndarray, sensor_out: np.ndarray) -> tuple[float, float]:
+    """(wall s, CPU s) of nstep MuJoCo steps from state0 (outputs preallocated)."""
+    wall, cpu = time.perf_counter(), time.process_time()
     rollout.rollout(model, data, state0, nstep=nstep, state=state_out, sensordata=sensor_out)
-    return time.perf_counter() - start
+    return time.perf_counter() - wall, time.process_time() - cpu
 
 
 def run(repeats: int = 5) -> dict:
@@ -62,40 +71,48 @@ def run(repeats: int = 5) -> dict:
     sc = scenario_mod.load(SCENARIO, sets=[f"duration_s={DURATION_S:g}"])
     world = build_world(sc.surfaces(), sc.car, sc.sim.physics_rate_hz, where=sc.source)
     car = CarPhysics(world)
+    dt = car.timestep_s
 
-    closed, sim_s = [], 0.0
-    with tempfile.TemporaryDirectory(prefix="mjslip-bench-") as tmp:
-        _closed_loop_once(sc, car, Path(tmp), -1)  # warm-up: numba compile / cache load
-        for i in range(repeats):
-            sim_s, wall_s = _closed_loop_once(sc, car, Path(tmp), i)
-            closed.append(sim_s / wall_s)
-
-    substeps = int(round(car.timestep_s ** -1 / sc.sim.control_rate_hz))
-    nstep = int(round(sim_s / car.timestep_s))  # = ticks x substeps of the drive
+    # The bare rollout starts where the drive starts (after CarPhysics.reset).
     car.reset(sc.speed_mps)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.empty(mujoco.mj_stateSize(car.model, spec))
     mujoco.mj_getState(car.model, car.data, state0, spec)
-    data = mujoco.MjData(car.model)
-    state_out = np.empty((1, nstep, state0.size))
-    sensor_out = np.empty((1, nstep, car.model.nsensordata))
-    _bare_once(car.model, data, state0, nstep, state_out, sensor_out)  # warm-up
-    bare = [nstep * car.timestep_s / _bare_once(car.model, data, state0, nstep, state_out,
-                                                 sensor_out)
-            for _ in range(repeats)]
+    bare_data = mujoco.MjData(car.model)
 
-    closed_rtf = statistics.median(closed)
-    bare_rtf = statistics.median(bare)
+    closed, bare = [], []  # (wall s, CPU s) per repeat
+    with tempfile.TemporaryDirectory(prefix="mjslip-bench-") as tmp:
+        # Warm-up (numba compile or cache load, first parquet write), untimed.
+        nstep, _, _ = _closed_loop_once(sc, car, Path(tmp) / "warm-up")
+        state_out = np.empty((1, nstep, state0.size))
+        sensor_out = np.empty((1, nstep, car.model.nsensordata))
+        _bare_once(car.model, bare_data, state0, nstep, state_out, sensor_out)
+        # Interleaved, so a change in machine load hits both alike.
+        for i in range(repeats):
+            closed.append(_closed_loop_once(sc, car, Path(tmp) / f"run{i}")[1:])
+            bare.append(_bare_once(car.model, bare_data, state0, nstep, state_out, sensor_out))
+
+    sim_s = nstep * dt
+
+    def rtf(times: list[tuple[float, float]], which: int) -> float:
+        return statistics.median(sim_s / t[which] for t in times)
+
+    closed_rtf, bare_rtf = rtf(closed, 0), rtf(bare, 0)
+    closed_cpu, bare_cpu = rtf(closed, 1), rtf(bare, 1)
     return {
         "scenario": SCENARIO,
-        "sim_time_s": sim_s,
+        "controller": _controller_name(),
+        "sim_time_s": round(sim_s, 9),
         "physics_steps": nstep,
-        "substeps_per_tick": substeps,
         "closed_loop_rtf": round(closed_rtf, 2),
         "bare_step_rtf": round(bare_rtf, 2),
         "ratio": round(closed_rtf / bare_rtf, 4),
-        "closed_loop_rtf_all": [round(x, 2) for x in closed],
-        "bare_step_rtf_all": [round(x, 2) for x in bare],
+        # The same from process CPU time (excludes time descheduled by other load).
+        "closed_loop_rtf_cpu": round(closed_cpu, 2),
+        "bare_step_rtf_cpu": round(bare_cpu, 2),
+        "ratio_cpu": round(closed_cpu / bare_cpu, 4),
+        "closed_loop_rtf_all": [round(sim_s / t[0], 2) for t in closed],
+        "bare_step_rtf_all": [round(sim_s / t[0], 2) for t in bare],
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "physics_rate_hz": sc.sim.physics_rate_hz,
         "control_rate_hz": sc.sim.control_rate_hz,

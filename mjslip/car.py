@@ -80,13 +80,35 @@ class CarPhysics:
         torque = _stride([m.actuator(f"{w}_torque").id for w in WHEELS])
         self._torque_ctrl = d.ctrl[torque]
         self._torque_out = d.actuator_force[torque]
+        # Brakes: a dry-friction torque on each spin joint (MuJoCo frictionloss),
+        # so a braked wheel stops and holds but is never driven backwards.
+        self._spin_dofs = np.array([m.joint(f"{w}_spin").dofadr[0] for w in WHEELS])
+        self._frictionloss = m.dof_frictionloss
+        self._brake_torque = d.qfrc_constraint
+        self._applied_torque = np.zeros(4)
 
         self._surface_mu = world.surface_mu()
+        self._planar_vel = d.qvel[0:2]
+        # Drag force = coef |v| v (same operation order as -rho A / 2 |v| v).
+        self._drag_coef = -0.5 * self.params.air_density_kgpm3 * self.params.drag_area_m2
+        # A plain tuple: numba unboxes it ~6x faster than the NamedTuple.
+        self._tyre_fields = tuple(float(x) for x in self.params.tyre)
+        self._fz0 = np.ascontiguousarray(self.params.static_load_n, dtype=np.float64)
         # Per wheel: carcass deflections u, v (m); Fz (N) and mu of the last
         # contact solve; the tyre forces and hub velocities of the last step;
         # how many steps the wheel has had no road contact.
         self.tyre_state = np.zeros((8, 4))
         self.airborne_steps = np.zeros(4)
+        # The compiled calls' arguments, bound once (params are frozen, the
+        # arrays are views updated in place): per tick only the commands change.
+        self._command_args = (self._steer_act, self._steer_ctrl, self._torque_ctrl,
+                              self._frictionloss, self._spin_dofs, self._planar_vel,
+                              self._drag_coef, self._chassis_xfrc)
+        self._step_args = (m._address, d._address, self.timestep_s, self.radius_m,
+                           self._tyre_fields, self._fz0, self._surface_mu, self._hub_vel,
+                           self._hub_xmat, self._spin, self._contact, self._wheel_xfrc,
+                           self.tyre_state, self.airborne_steps, self._torque_out,
+                           self._brake_torque, self._spin_dofs, self._applied_torque)
 
     # --- set-up -------------------------------------------------------------
     def reset(self, speed_mps: float = 0.0, x_m: float = 0.0, y_m: float = 0.0,
@@ -115,20 +137,13 @@ class CarPhysics:
         target in hold_s and MuJoCo clips it to the rack's rate limit (and
         the angle to its range).
         """
-        self._steer_ctrl[:] = (np.asarray(steer_rad) - self._steer_act) / hold_s
-        self._torque_ctrl[:] = torque_nm
-        # Aerodynamic drag on the chassis, held over the control tick.
-        v = self.data.qvel[0:2]
-        drag = -0.5 * self.params.air_density_kgpm3 * self.params.drag_area_m2 * np.hypot(*v) * v
-        self._chassis_xfrc[0:2] = drag
+        _command(np.asarray(steer_rad, dtype=np.float64),
+                 np.asarray(torque_nm, dtype=np.float64), hold_s, *self._command_args)
 
     # --- the physics step ------------------------------------------------------
     def step(self, n: int = 1) -> None:
         """Advance n physics steps with the tyre forces applied (compiled loop)."""
-        _physics_steps(self.model._address, self.data._address, n, self.timestep_s,
-                       self.radius_m, self.params.tyre, self.params.static_load_n,
-                       self._surface_mu, self._hub_vel, self._hub_xmat, self._spin,
-                       self._contact, self._wheel_xfrc, self.tyre_state, self.airborne_steps)
+        _physics_steps(n, *self._step_args)
 
     @property
     def fz_n(self) -> np.ndarray:
@@ -190,19 +205,53 @@ class CarPhysics:
         return self._steer
 
     def wheel_torque_nm(self) -> np.ndarray:
-        return self._torque_out
+        """Torque applied to each wheel over the last step: drive plus brake, N m."""
+        return self._applied_torque
 
     def wheel_centre_z_m(self) -> np.ndarray:
         return self._hub_xpos[:, 2]
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far (name -> count), only those > 0."""
-        return {mujoco.mjtWarning(i).name: int(w.number)
-                for i, w in enumerate(self.data.warning) if w.number > 0}
+        counts = self.data.warning.number  # one array; iterating the structs is slow
+        if not counts.any():
+            return {}
+        return {mujoco.mjtWarning(i).name: int(n) for i, n in enumerate(counts) if n > 0}
+
+
+@njit
+def _command(steer_rad, torque_nm, hold_s, steer_act, steer_ctrl, torque_ctrl, frictionloss,
+             spin_dofs, planar_vel, drag_coef, chassis_xfrc):
+    steer_ctrl[:] = (steer_rad - steer_act) / hold_s
+    # Positive torque drives (the motor); negative brakes (dry friction).
+    for i in range(torque_nm.shape[0]):
+        torque_ctrl[i] = max(torque_nm[i], 0.0)
+        frictionloss[spin_dofs[i]] = max(-torque_nm[i], 0.0)
+    # Aerodynamic drag on the chassis, held over the control tick.
+    speed = np.hypot(planar_vel[0], planar_vel[1])
+    chassis_xfrc[0] = drag_coef * speed * planar_vel[0]
+    chassis_xfrc[1] = drag_coef * speed * planar_vel[1]
 
 
 @njit
 def _read_contacts(contact, surface_mu, state, airborne_steps):
+    """Fz (sum over surfaces) and load-weighted mu per wheel, from the contact sensors."""
+    if contact.shape[1] > 1:
+        _read_contacts_surfaces(contact, surface_mu, state, airborne_steps)
+        return
+    # One road surface, the common case: scalars, no temporaries.
+    for i in range(contact.shape[0]):
+        fz = np.maximum(-contact[i, 0, 3], 0.0)
+        in_contact = fz > 0
+        state[2, i] = fz
+        state[3, i] = fz * surface_mu[0] / fz if in_contact else 0.0  # as the general case
+        airborne_steps[i] = 0.0 if in_contact else airborne_steps[i] + 1.0
+
+
+@njit
+def _read_contacts_surfaces(contact, surface_mu, state, airborne_steps):
+    # Kept vectorised: the BLAS product decides the last bit of mu on a
+    # boundary between surfaces, and the logs were made with it.
     load = np.maximum(-contact[:, :, 3], 0.0)  # (4, K) normal force per surface
     fz = load.sum(axis=1)
     in_contact = fz > 0
@@ -212,36 +261,47 @@ def _read_contacts(contact, surface_mu, state, airborne_steps):
 
 
 @njit
-def _physics_steps(model_ptr, data_ptr, n, dt, radius, tyre: TyreParams, fz0, surface_mu,
-                   hub_vel, hub_xmat, spin, contact, wheel_xfrc, state, airborne_steps):
+def _physics_steps(n, model_ptr, data_ptr, dt, radius, tyre_fields, fz0, surface_mu,
+                   hub_vel, hub_xmat, spin, contact, wheel_xfrc, state, airborne_steps,
+                   motor_torque, constraint_force, spin_dofs, applied_torque):
+    tyre = TyreParams(*tyre_fields)
     for _ in range(n):
         mj_step1(model_ptr, data_ptr)
-        # Hub velocity and heading in the road plane (z up).
-        v_world_x = np.sum(hub_xmat[:, 0, :] * hub_vel, axis=1)
-        v_world_y = np.sum(hub_xmat[:, 1, :] * hub_vel, axis=1)
-        norm = np.hypot(hub_xmat[:, 0, 0], hub_xmat[:, 1, 0])
-        cos = hub_xmat[:, 0, 0] / norm
-        sin = hub_xmat[:, 1, 0] / norm
-        vx = v_world_x * cos + v_world_y * sin
-        vy = v_world_y * cos - v_world_x * sin
-        u, v, fx, fy = transient_step(state[0], state[1], vx, vy, spin, state[2], state[3], fz0,
-                                      radius, tyre, dt)
-        fx_world = fx * cos - fy * sin
-        fy_world = fx * sin + fy * cos
-        # Force at the contact point, R below the hub: torque (0, 0, -R) x F,
-        # plus the rolling-resistance moment about the world axle.
-        moment = rolling_resistance_moment(spin, state[2], radius, tyre.rolling_resistance)
-        wheel_xfrc[:, 0] = fx_world
-        wheel_xfrc[:, 1] = fy_world
-        wheel_xfrc[:, 2] = 0.0
-        wheel_xfrc[:, 3] = radius * fy_world + moment * hub_xmat[:, 0, 1]
-        wheel_xfrc[:, 4] = -radius * fx_world + moment * hub_xmat[:, 1, 1]
-        wheel_xfrc[:, 5] = moment * hub_xmat[:, 2, 1]
-        state[0] = u
-        state[1] = v
-        state[4] = fx
-        state[5] = fy
-        state[6] = vx
-        state[7] = vy
+        # A compiled loop over wheels on scalars: the vectorised tyre functions
+        # give the same numbers without a temporary array per operation.
+        for i in range(hub_vel.shape[0]):
+            r = hub_xmat[i]
+            hv = hub_vel[i]
+            # Hub velocity and heading in the road plane (z up).
+            v_world_x = r[0, 0] * hv[0] + r[0, 1] * hv[1] + r[0, 2] * hv[2]
+            v_world_y = r[1, 0] * hv[0] + r[1, 1] * hv[1] + r[1, 2] * hv[2]
+            norm = np.hypot(r[0, 0], r[1, 0])
+            cos = r[0, 0] / norm
+            sin = r[1, 0] / norm
+            vx = v_world_x * cos + v_world_y * sin
+            vy = v_world_y * cos - v_world_x * sin
+            u, v, fx, fy = transient_step(state[0, i], state[1, i], vx, vy, spin[i],
+                                          state[2, i], state[3, i], fz0[i], radius, tyre, dt)
+            fx_world = fx * cos - fy * sin
+            fy_world = fx * sin + fy * cos
+            # Force at the contact point, R below the hub: torque (0, 0, -R) x F,
+            # plus the rolling-resistance moment about the world axle.
+            moment = rolling_resistance_moment(spin[i], state[2, i], radius,
+                                               tyre.rolling_resistance)
+            f = wheel_xfrc[i]
+            f[0] = fx_world
+            f[1] = fy_world
+            f[2] = 0.0
+            f[3] = radius * fy_world + moment * r[0, 1]
+            f[4] = -radius * fx_world + moment * r[1, 1]
+            f[5] = moment * r[2, 1]
+            state[0, i] = u
+            state[1, i] = v
+            state[4, i] = fx
+            state[5, i] = fy
+            state[6, i] = vx
+            state[7, i] = vy
         mj_step2(model_ptr, data_ptr)
         _read_contacts(contact, surface_mu, state, airborne_steps)
+    for i in range(applied_torque.shape[0]):
+        applied_torque[i] = motor_torque[i] + constraint_force[spin_dofs[i]]

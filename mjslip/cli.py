@@ -50,7 +50,7 @@ def cmd_run(args) -> int:
         print(f"{sc.name}: {info['sim_time_s']:.1f} s simulated in {info['wall_time_s']:.2f} s "
               f"({info['real_time_factor']:.0f}x real time); peak ay "
               f"{m['peak_ay_mps2'] / 9.81:.2f} g, peak |beta| {m['peak_abs_beta_rad']:.4f} rad")
-        print(f"wrote {out_dir}/log.parquet, summary.json, overview.png, wheels.png")
+        print(f"wrote {out_dir}/log.parquet, summary.json, overview.png, wheels.png, track.png")
     return 0
 
 
@@ -126,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
+
+    from mjslip import sweep as _sweep  # light: imports the heavy parts when it runs
+    _sweep.add_parser(sub)
 
     p = sub.add_parser("car", help="print the vehicle parameters")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

@@ -44,6 +44,8 @@ class VehicleParams:
     brake_front_share: float
     drag_area_m2: float
     air_density_kgpm3: float
+    body_half_length_m: float
+    body_half_width_m: float
     tyre: TyreParams
 
     @property
@@ -131,6 +133,8 @@ def vehicle_params(model: mujoco.MjModel) -> VehicleParams:
         brake_front_share=_numeric(model, "brake_front_share"),
         drag_area_m2=_numeric(model, "drag_area_m2"),
         air_density_kgpm3=_numeric(model, "air_density_kgpm3"),
+        body_half_length_m=float(model.geom("body_visual").size[0]),
+        body_half_width_m=float(model.geom("body_visual").size[1]),
         tyre=tyre,
     )
 

@@ -54,6 +54,8 @@ class Path:
     y: np.ndarray
     psi: np.ndarray
     kappa: np.ndarray
+    closed: bool = False
+    """A loop: arc length wraps around (a circuit driven for several laps)."""
 
     @property
     def length_m(self) -> float:
@@ -105,13 +107,33 @@ class Path:
         """The parallel curve lateral_m to the left."""
         x = self.x - lateral_m * np.sin(self.psi)
         y = self.y + lateral_m * np.cos(self.psi)
-        return Path.from_xy(x, y)
+        path = Path.from_xy(x, y)
+        path.closed = self.closed
+        return path
 
     def at(self, s_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position and heading at arc length s (clamped to the ends)."""
-        s_m = np.clip(s_m, 0.0, self.length_m)
-        return (np.interp(s_m, self.s, self.x), np.interp(s_m, self.s, self.y),
-                np.interp(s_m, self.s, self.psi))
+        """Position and heading at arc length s.
+
+        A loop wraps around; an open path continues straight beyond its ends,
+        so a driver looking past the end keeps going the same way.
+        """
+        if self.closed:
+            s_m = np.mod(s_m, self.length_m)
+        inside = np.clip(s_m, 0.0, self.length_m)
+        x, y = np.interp(inside, self.s, self.x), np.interp(inside, self.s, self.y)
+        psi = np.interp(inside, self.s, self.psi)
+        beyond = np.asarray(s_m) - inside
+        return x + beyond * np.cos(psi), y + beyond * np.sin(psi), psi
+
+    def curvature_ahead(self, s_m: float, distance_m: float) -> float:
+        """Largest |curvature| over [s, s + distance] (wrapping on a loop)."""
+        if self.closed:
+            s_m = s_m % self.length_m
+            ahead = (self.s >= s_m) & (self.s <= s_m + distance_m)
+            ahead |= self.s <= s_m + distance_m - self.length_m
+        else:
+            ahead = (self.s >= s_m) & (self.s <= s_m + distance_m)
+        return float(np.abs(self.kappa[ahead]).max()) if ahead.any() else 0.0
 
     def project(self, x: float, y: float, s_hint: float | None = None,
                 window_m: float = 30.0) -> tuple[float, float]:
@@ -121,15 +143,20 @@ class Path:
         comes back near itself is followed, not jumped.
         """
         if s_hint is None:
-            lo, hi = 0, len(self.s)
+            candidates = np.arange(len(self.s))
         else:
-            lo = int(np.searchsorted(self.s, s_hint - window_m))
-            hi = int(np.searchsorted(self.s, s_hint + window_m)) + 1
-        dx, dy = x - self.x[lo:hi], y - self.y[lo:hi]
-        i = lo + int(np.argmin(dx * dx + dy * dy))
+            window = s_hint + np.arange(-window_m, window_m, STEP_M / 2)
+            window = np.mod(window, self.length_m) if self.closed else window
+            candidates = np.unique(np.clip(np.searchsorted(self.s, window), 0, len(self.s) - 1))
+        dx, dy = x - self.x[candidates], y - self.y[candidates]
+        i = int(candidates[int(np.argmin(dx * dx + dy * dy))])
         lateral = -(x - self.x[i]) * np.sin(self.psi[i]) + (y - self.y[i]) * np.cos(self.psi[i])
         along = (x - self.x[i]) * np.cos(self.psi[i]) + (y - self.y[i]) * np.sin(self.psi[i])
-        return float(np.clip(self.s[i] + along, 0.0, self.length_m)), float(lateral)
+        s_new = self.s[i] + along
+        if self.closed:
+            laps = 0.0 if s_hint is None else np.round((s_hint - s_new) / self.length_m)
+            return float(s_new + laps * self.length_m), float(lateral)
+        return float(s_new), float(lateral)
 
     def self_intersects(self, spacing_m: float = 2.0) -> bool:
         """Whether the curve crosses itself (segments not adjacent)."""
@@ -148,5 +175,8 @@ class Path:
             t = (diff[..., 0] * d[None, :, 1] - diff[..., 1] * d[None, :, 0]) / cross
             u = (diff[..., 0] * d[:, None, 1] - diff[..., 1] * d[:, None, 0]) / cross
         hit = (t > 0) & (t < 1) & (u > 0) & (u < 1)
-        far = np.abs(np.arange(n)[:, None] - np.arange(n)[None, :]) > 1
+        gap = np.abs(np.arange(n)[:, None] - np.arange(n)[None, :])
+        far = gap > 1
+        if self.closed:  # the last segment joins the first
+            far &= gap < n - 1
         return bool(np.any(hit & far))

@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
 from mjslip.params import WHEELS  # noqa: E402
 
 
@@ -55,3 +57,35 @@ def plot_run(log: dict[str, np.ndarray], out_dir: Path, title: str) -> list[Path
     fig.savefig(paths[-1], dpi=90)
     plt.close(fig)
     return paths
+
+
+def plot_track(log: dict[str, np.ndarray], scenario, out_dir: Path, title: str) -> Path:
+    """track.png: friction surfaces coloured by mu, lanes, cones, reference and driven path."""
+    fig, ax = plt.subplots(figsize=(12, 6), constrained_layout=True)
+    cmap = plt.get_cmap("RdYlGn")
+    for surface in scenario.surfaces():
+        for b in surface.boxes:
+            ax.add_patch(Rectangle((b.x_min, b.y_min), b.x_max - b.x_min, b.y_max - b.y_min,
+                                   color=cmap(min(surface.mu, 1.2) / 1.2), alpha=0.25, lw=0))
+    line, road = scenario.centreline(), scenario.road
+    for k in range(road.lanes + 1):
+        edge = line.offset((k - road.lanes / 2) * road.lane_width_m)
+        outer = k in (0, road.lanes)
+        ax.plot(edge.x, edge.y, color="0.3", lw=1.2 if outer else 0.6,
+                ls="-" if outer else "--")
+    ref = scenario.reference_path() if scenario.reference.kind == "path" else None
+    if ref is not None:
+        ax.plot(ref.x, ref.y, color="tab:blue", lw=0.8, ls=":", label="reference")
+    from mjslip.courses import CONE_RADIUS_M
+    for x, y in scenario.course()[0]:
+        ax.add_patch(Circle((x, y), CONE_RADIUS_M * 3, color="tab:orange"))
+    ax.plot(log["x_m"], log["y_m"], color="k", lw=1.2, label="driven (centre of mass)")
+    x_span = (log["x_m"].min() - 20, log["x_m"].max() + 20)
+    y_span = (log["y_m"].min() - 15, log["y_m"].max() + 15)
+    ax.set(xlim=x_span, ylim=y_span, xlabel="x [m]", ylabel="y [m]", title=title)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(loc="upper left")
+    path = out_dir / "track.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

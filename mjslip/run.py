@@ -9,34 +9,18 @@ import numpy as np
 
 import dataclasses
 
-from mjslip.controllers.open_loop import OpenLoopDriver, SteerProgramme
-from mjslip.controllers.path_follower import PathFollower
-from mjslip import logs, plots
+from mjslip.controllers.open_loop import OpenLoopDriver, SteerProgramme, multisine
+from mjslip.controllers.path_follower import OvertakingDriver, PathFollower
+from mjslip.traffic import Traffic
+from mjslip import logs, metrics, plots
 from mjslip.car import CarPhysics
 from mjslip.errors import UserError
-from mjslip.params import WHEELS
 from mjslip.scenario import Scenario
 from mjslip.sim import Episode, Simulation
 from mjslip.world import build_world
 
 CONTROLLERS = ("driver",)
 """``driver``: the scenario's reference (open-loop steering or path following)."""
-
-
-def metrics(log: dict[str, np.ndarray]) -> dict[str, float]:
-    """Named scalar metrics of a run."""
-    slip = np.array([log[f"slip_ratio_{w}"] for w in WHEELS])
-    angle = np.array([log[f"slip_angle_{w}_rad"] for w in WHEELS])
-    moving = np.hypot(log["vx_mps"], log["vy_mps"]) > 1.0
-    return {
-        "peak_ay_mps2": float(np.max(np.abs(log["ay_mps2"]))),
-        "peak_abs_beta_rad": float(np.max(np.abs(log["beta_rad"]))),
-        "peak_yaw_rate_radps": float(np.max(np.abs(log["yaw_rate_radps"]))),
-        "max_abs_slip_ratio": float(np.max(np.abs(slip[:, moving]))) if moving.any() else 0.0,
-        "max_abs_slip_angle_rad": float(np.max(np.abs(angle[:, moving]))) if moving.any() else 0.0,
-        "mean_speed_mps": float(np.mean(log["vx_mps"])),
-        "distance_m": float(np.sum(np.hypot(np.diff(log["x_m"]), np.diff(log["y_m"])))),
-    }
 
 
 def speed_profile(scenario: Scenario):
@@ -49,23 +33,75 @@ def speed_profile(scenario: Scenario):
     return lambda t_s: float(np.interp(t_s, t, v))
 
 
-def make_controller(name: str, car: CarPhysics, scenario: Scenario):
+def steer_programme(scenario: Scenario, seed: int) -> SteerProgramme:
+    """The scenario's open-loop steering; a sine with dwell in multiples of A gets A first."""
+    st = scenario.steer
+    amplitude = st.amplitude_rad
+    if st.kind == "sine-dwell" and amplitude == 0.0:
+        amplitude = st.amplitude_a * sine_dwell_a_rad(scenario)
+    return SteerProgramme(st.kind, amplitude, st.start_s, st.frequency_hz, st.dwell_s,
+                          st.bandwidth_hz, seed)
+
+
+_A_CACHE: dict = {}
+
+
+def sine_dwell_a_rad(scenario: Scenario) -> float:
+    """A: road-wheel angle giving 0.3 g in a slowly increasing steer (FMVSS 126 S6.3).
+
+    13.5 deg/s at the steering wheel (divided by the steering ratio) at the
+    scenario's speed and mu, no noise; A is the steer at which the 0.25 s
+    mean of ay first reaches 0.3 g. Cached per car, speed and mu.
+    """
+    key = (tuple(sorted(scenario.car.items())), scenario.speed_kmh, scenario.road.mu,
+           scenario.sim.physics_rate_hz)
+    if key not in _A_CACHE:
+        world = build_world(scenario.surfaces(), scenario.car, scenario.sim.physics_rate_hz)
+        car = CarPhysics(world)
+        rate = np.radians(13.5) / car.params.steering_ratio
+        ramp = SteerProgramme("ramp", rate, 0.5)
+        sim = Simulation(car, scenario.sim.control_rate_hz, "none", 0)
+        duration = 0.5 + 0.6 / rate
+        ep = sim.run(OpenLoopDriver(car.params, scenario.speed_mps, ramp), duration,
+                     scenario.speed_mps)
+        n = max(int(0.25 * scenario.sim.control_rate_hz), 1)
+        ay = np.convolve(ep.column("ay_mps2"), np.ones(n) / n, mode="same")
+        reached = np.flatnonzero(ay >= 0.3 * 9.81)
+        if not len(reached):
+            raise UserError(f"{scenario.source}: sine-dwell: the slowly increasing steer never "
+                            f"reached 0.3 g at {scenario.speed_kmh:g} km/h on mu "
+                            f"{scenario.road.mu:g}")
+        _A_CACHE[key] = float(ep.column("steer_rad")[reached[0]])
+    return _A_CACHE[key]
+
+
+def make_controller(name: str, car: CarPhysics, scenario: Scenario, seed: int = 0):
     if name != "driver":
         raise UserError(f"--controller {name!r}: unknown; allowed: {', '.join(CONTROLLERS)}")
-    if scenario.reference.kind == "path":
-        return PathFollower(car.params, scenario.reference_path(), speed_profile(scenario),
-                            ay_max_g=scenario.reference.ay_max_g)
-    steer = SteerProgramme(**dataclasses.asdict(scenario.steer))
-    return OpenLoopDriver(car.params, speed_profile(scenario), steer)
+    ref = scenario.reference
+    if ref.kind == "path":
+        kw = dict(ay_max_g=ref.ay_max_g, coast_from_x_m=ref.coast_from_x_m)
+        if ref.overtake:
+            lanes = [scenario.lane_path(k) for k in range(scenario.road.lanes)]
+            return OvertakingDriver(car.params, lanes, ref.lane, Traffic(scenario),
+                                    speed_profile(scenario), **kw)
+        return PathFollower(car.params, scenario.reference_path(), speed_profile(scenario), **kw)
+    excitation = None
+    if ref.torque_rms_nm > 0:
+        tones = [multisine(ref.torque_rms_nm, scenario.steer.bandwidth_hz, seed * 4 + k + 1)
+                 for k in range(4)]
+        excitation = lambda t: np.array([f(t) for f in tones])  # noqa: E731
+    return OpenLoopDriver(car.params, speed_profile(scenario), steer_programme(scenario, seed),
+                          ref.coast_from_x_m, excitation)
 
 
 def simulate(scenario: Scenario, seed: int = 0, controller: str = "driver"):
     """Run the scenario once; returns (episode, car)."""
     world = build_world(scenario.surfaces(), scenario.car, scenario.sim.physics_rate_hz,
-                        where=scenario.source)
+                        where=scenario.source, cones=scenario.course()[0])
     car = CarPhysics(world)
     sim = Simulation(car, scenario.sim.control_rate_hz, scenario.sim.noise, seed)
-    episode = sim.run(make_controller(controller, car, scenario), scenario.duration_s,
+    episode = sim.run(make_controller(controller, car, scenario, seed), scenario.duration_s,
                       scenario.speed_mps)
     return episode, car
 
@@ -81,7 +117,7 @@ def summary(scenario: Scenario, episode: Episode, car: CarPhysics, seed: int,
         "estimator": None,
         "parameters": scenario.as_dict(),
         "vehicle": car.params.summary(),
-        "metrics": metrics(log),
+        "metrics": metrics.compute(log, scenario, car.params),
         "ticks": int(episode.table.shape[0]),
         "sim_time_s": episode.sim_time_s,
         "wall_time_s": episode.wall_time_s,
@@ -98,8 +134,10 @@ def write_run(out_dir: Path, scenario: Scenario, episode: Episode, info: dict,
                                                      "seed": info["seed"]})
         logs.write_json(tmp / "summary.json", info)
         if with_plots:
-            plots.plot_run(log, tmp, f"{scenario.name} at {scenario.speed_kmh:g} km/h, "
-                                     f"mu {scenario.road.mu:g}, seed {info['seed']}")
+            title = (f"{scenario.name} at {scenario.speed_kmh:g} km/h, mu {scenario.road.mu:g}, "
+                     f"seed {info['seed']}")
+            plots.plot_run(log, tmp, title)
+            plots.plot_track(log, scenario, tmp, title)
 
     return logs.write_run_dir(out_dir, write)
 

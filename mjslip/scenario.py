@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+
+import numpy as np
 import typing
 from pathlib import Path as FilePath
 from typing import Any
@@ -25,6 +27,7 @@ from mjslip.errors import UserError
 from mjslip.params import CAR_OVERRIDES, check_range
 from mjslip.path import Path, Segment
 from mjslip.resources import data_dir
+from mjslip import courses
 from mjslip import world as world_mod
 
 
@@ -73,15 +76,24 @@ class Road:
     mu_other: float = field(0.3, "split: right side (y < 0); step: beyond step_x_m", 0.0, 2.0)
     step_x_m: float = field(100.0, "x of the mu step, m", -1e5, 1e5, False)
     patches: tuple = field((), "patches of other friction on the base mu (later ones win)")
+    closed: bool = field(False, "the centreline is a loop driven for several laps")
 
 
 @dataclasses.dataclass(frozen=True)
 class Steer:
-    kind: str = field("none", "open-loop programme: none | constant | step | sine | ramp",
-                      choices=("none", "constant", "step", "sine", "ramp"))
-    amplitude_rad: float = field(0.0, "road-wheel angle (ramp: rate, rad/s)", -1.2, 1.2, False)
-    start_s: float = field(0.0, "start time, s", 0.0, 3600.0, False)
-    frequency_hz: float = field(0.5, "sine frequency, Hz", 0.0, 20.0)
+    kind: str = field("none", "open-loop programme: none | constant | step | sine | ramp | "
+                      "sine-dwell | random",
+                      choices=("none", "constant", "step", "sine", "ramp", "sine-dwell", "random"))
+    amplitude_rad: float = field(0.0, "road-wheel angle (ramp: rate, rad/s; random: RMS)",
+                                 -1.2, 1.2, False)
+    amplitude_a: float = field(0.0, "sine-dwell: amplitude in multiples of A, the angle giving "
+                                    "0.3 g in a slowly increasing steer (used when "
+                                    "amplitude_rad = 0)", 0.0, 20.0, False)
+    start_s: float = field(0.0, "start time (sine-dwell: beginning of steer), s", 0.0, 3600.0,
+                           False)
+    frequency_hz: float = field(0.5, "sine and sine-dwell frequency, Hz", 0.0, 20.0)
+    dwell_s: float = field(0.5, "sine-dwell: hold at the second peak, s", 0.0, 10.0, False)
+    bandwidth_hz: float = field(2.0, "random: highest frequency, Hz", 0.05, 50.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,6 +105,33 @@ class Reference:
     speed_phases: tuple = field((), "[[t_s, speed_kmh], ...] piecewise-linear speed; "
                                     "empty = speed_kmh throughout")
     ay_max_g: float = field(0.6, "curvature speed limit of the driver, g", 0.05, 2.0)
+    coast_from_x_m: float = field(1e9, "no drive or brake torque once x passes this (throttle "
+                                       "released), m", -1e9, 1e9, False)
+    torque_rms_nm: float = field(0.0, "random per-wheel torque added to the driver's (RMS, "
+                                      "band-limited by steer.bandwidth_hz), N m", 0.0, 5000.0,
+                                 False)
+    overtake: bool = field(False, "change lanes to pass slower traffic ahead, then return")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrafficSpec:
+    lane: int = field(0, "lane it drives in", 0, 5, False)
+    start_s_m: float = field(50.0, "arc length along the centreline at t = 0, m", -1e5, 1e5, False)
+    speed_kmh: float = field(50.0, "constant speed, km/h", 0.0, 300.0, False)
+    length_m: float = field(4.5, "m", 1.0, 20.0)
+    width_m: float = field(1.8, "m", 0.5, 4.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Cones:
+    layout: str = field("none", "none | slalom | iso3888-2 | iso3888-1 | points",
+                        choices=("none", "slalom", "iso3888-2", "iso3888-1", "points"))
+    start_x_m: float = field(100.0, "x of the first cone, m", -1e5, 1e5, False)
+    spacing_m: float = field(18.0, "slalom cone spacing, m", 1.0, 500.0)
+    count: int = field(8, "slalom cone count", 1, 200, False)
+    weave_m: float = field(1.5, "slalom: lateral offset of the path at each cone, m", 0.0, 20.0)
+    vehicle_width_m: float = field(1.8, "w in the ISO lane widths, m", 0.5, 5.0)
+    points: tuple = field((), "layout points: [[x, y], ...] cone positions")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +153,9 @@ class Scenario:
     road: Road = field(Road(), "road geometry and friction")
     steer: Steer = field(Steer(), "open-loop steering programme")
     reference: Reference = field(Reference(), "what the driver follows")
+    cones: Cones = field(Cones(), "cones on the road (hits are counted)")
+    traffic: tuple = field((), "other vehicles at constant speed along their lanes")
+    metrics: tuple = field((), "extra metrics to compute (see mjslip.metrics.EXTRA)")
     sim: SimSettings = field(SimSettings(), "rates and noise")
     car: dict = field({}, "car parameter overrides (see `mjslip car --json`)")
     source: str = field("", "the file it came from (set on load)")
@@ -127,21 +169,40 @@ class Scenario:
 
     # --- geometry -------------------------------------------------------------
     def centreline(self) -> Path:
-        needed = self.speed_mps * self.duration_s + 100.0
+        top_kmh = max([self.speed_kmh] + [v for _, v in self.reference.speed_phases])
+        needed = top_kmh / 3.6 * self.duration_s + 100.0
         segments = [Segment(**dataclasses.asdict(s)) for s in self.road.segments]
         if len(segments) == 1 and segments[0].kind == "straight" and segments[0].length_m == 0:
             segments = [Segment("straight", needed)]
-        return Path.from_segments(segments)
+        path = Path.from_segments(segments)
+        path.closed = self.road.closed
+        return path
+
+    def lane_path(self, lane: int) -> Path:
+        return self.centreline().offset(self.lane_offset_m(lane))
 
     def lane_offset_m(self, lane: int) -> float:
         """Lateral offset of a lane's centre from the centreline, left positive."""
         r = self.road
         return (lane - (r.lanes - 1) / 2) * r.lane_width_m
 
+    def course(self) -> tuple[list, list]:
+        """(cone positions, path knots through them); knots empty without a course."""
+        c = self.cones
+        if c.layout == "slalom":
+            return courses.slalom(c.spacing_m, c.count, c.weave_m, c.start_x_m)
+        if c.layout == "iso3888-2":
+            return courses.iso3888_2(c.vehicle_width_m, c.start_x_m)
+        if c.layout == "iso3888-1":
+            return courses.iso3888_1(c.vehicle_width_m, c.start_x_m)
+        return [tuple(p) for p in c.points], []
+
     def reference_path(self) -> Path:
-        if self.reference.waypoints:
-            return Path.from_waypoints([tuple(p) for p in self.reference.waypoints])
-        return self.centreline().offset(self.lane_offset_m(self.reference.lane))
+        """Waypoints if given, else the cone course's path, else the chosen lane."""
+        knots = [tuple(p) for p in self.reference.waypoints] or self.course()[1]
+        if knots:
+            return Path.from_waypoints(knots)
+        return self.lane_path(self.reference.lane)
 
     def surfaces(self) -> list[world_mod.Surface]:
         r = self.road
@@ -166,7 +227,9 @@ class Scenario:
 
 # --- loading and validation ----------------------------------------------------
 
-_ITEM_TYPES = {("Road", "segments"): SegmentSpec, ("Road", "patches"): PatchSpec}
+_ITEM_TYPES = {("Road", "segments"): SegmentSpec, ("Road", "patches"): PatchSpec,
+               ("Scenario", "traffic"): TrafficSpec}
+_STRING_LISTS = {("Scenario", "metrics")}
 
 
 def _number(dotted, value, meta, where, integer=False):
@@ -212,6 +275,10 @@ def _build(cls, table: dict, prefix: str, where: str):
                 raise UserError(f"{where}: {dotted}={value!r}; allowed: "
                                 f"{', '.join(meta['choices'])}")
             values[key] = value
+        elif kind is bool:
+            if not isinstance(value, bool):
+                raise UserError(f"{where}: {dotted}={value!r} must be true or false")
+            values[key] = value
         elif kind is int:
             values[key] = _number(dotted, value, meta, where, integer=True)
         elif kind is float:
@@ -222,7 +289,11 @@ def _build(cls, table: dict, prefix: str, where: str):
             item = _ITEM_TYPES[(cls.__name__, key)]
             values[key] = tuple(_build(item, v, f"{dotted}[{i}].", where)
                                 for i, v in enumerate(value))
-        else:  # waypoints, speed_phases
+        elif (cls.__name__, key) in _STRING_LISTS:
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                raise UserError(f"{where}: {dotted}={value!r} must be a list of strings")
+            values[key] = tuple(value)
+        else:  # waypoints, speed_phases, cone points
             values[key] = _pairs(dotted, value, where)
     return cls(**values)
 
@@ -258,9 +329,18 @@ def _check(scenario: Scenario, where: str) -> None:
         if bad:
             raise UserError(f"{where}: road.segments[{i}] ({seg.kind}) has no length; an arc "
                             "needs radius_m and angle_deg or length_m, others length_m")
-    if scenario.reference.lane >= road.lanes:
-        raise UserError(f"{where}: reference.lane={scenario.reference.lane} but the road has "
-                        f"{road.lanes} lane(s); allowed: 0..{road.lanes - 1}")
+    lanes = [("reference.lane", scenario.reference.lane)] + [
+        (f"traffic[{i}].lane", v.lane) for i, v in enumerate(scenario.traffic)]
+    for key, lane in lanes:
+        if lane >= road.lanes:
+            raise UserError(f"{where}: {key}={lane} but the road has {road.lanes} lane(s); "
+                            f"allowed: 0..{road.lanes - 1}")
+    if road.closed:
+        line = scenario.centreline()
+        gap = float(np.hypot(line.x[-1] - line.x[0], line.y[-1] - line.y[0]))
+        if gap > 1.0:
+            raise UserError(f"{where}: road.closed=true but the centreline ends {gap:.1f} m "
+                            "from its start; allowed: segments that close the loop")
     for i, p in enumerate(road.patches):
         if not (p.x_max > p.x_min and p.y_max > p.y_min):
             raise UserError(f"{where}: road.patches[{i}] is empty: need x_max > x_min and "
@@ -276,6 +356,11 @@ def _check(scenario: Scenario, where: str) -> None:
                             f"got {list(pairs)}")
     if scenario.reference.waypoints and len(scenario.reference.waypoints) < 2:
         raise UserError(f"{where}: reference.waypoints needs at least two points")
+    from mjslip.metrics import EXTRA
+    for name in scenario.metrics:
+        if name not in EXTRA:
+            raise UserError(f"{where}: metrics: unknown metric {name!r}; allowed: "
+                            f"{', '.join(EXTRA)}")
 
 
 def registered() -> dict[str, FilePath]:

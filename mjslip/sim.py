@@ -14,6 +14,11 @@ Tick k (control period T = 1 / control_rate_hz, n = physics steps per tick):
 
 A diverging run raises ``SimulationDiverged`` naming the time and the
 quantity; nothing is written for it.
+
+Speed: the observation, the log row, the actuators, the physics and a
+first divergence test are compiled (numba) calls on views bound once per
+run, so the Python per tick is little more than the controller's; the
+full checks run only when that test flags something.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import numpy as np
 
 from mjslip.car import CarPhysics
 from mjslip.errors import SimulationDiverged
+from mjslip.native import njit
 from mjslip.params import WHEELS
 from mjslip.sensors import SENSOR_COLUMNS, Sensors, noise_model
 from mjslip.steering import ackermann_rad
@@ -63,30 +69,107 @@ class Episode:
         return float(t[-1] - t[0]) if len(t) > 1 else 0.0
 
 
+# The truth formulas compiled as they are, so the log rows are built without
+# Python per quantity.
+_slip_ratio = njit(truth.slip_ratio)
+_slip_angle_rad = njit(truth.slip_angle_rad)
+_sideslip_rad = njit(truth.sideslip_rad)
+_horizontal_frame = njit(truth.horizontal_frame)
+
+_N_BODY, _N_SENSOR = len(BODY_COLUMNS), len(SENSOR_COLUMNS)
+_N_QUANTITIES, _N_WHEELS = len(WHEEL_QUANTITIES), len(WHEELS)
+_SENSOR_AT = _N_BODY + len(WHEEL_COLUMNS)  # first sensor column of a log row
+
+
+@njit
+def _observe_into(table, k, t_s, exact, rot, cm_vel, acc, gyro, steer_angles, pos, spin,
+                  radius, fx, fy, fz, mu, vx_w, vy_w, torque):
+    """Ground truth into table[k, :_SENSOR_AT]; exact sensor values into ``exact``.
+
+    Writes the columns in BODY_COLUMNS, then WHEEL_COLUMNS, then SENSOR_COLUMNS order.
+    """
+    row = table[k]
+    velocity = _horizontal_frame(rot, cm_vel)
+    accel = _horizontal_frame(rot, acc)
+    omega = _horizontal_frame(rot, gyro)
+    steer = (steer_angles[0] + steer_angles[1]) / 2.0
+    row[0] = t_s
+    row[1] = pos[0]
+    row[2] = pos[1]
+    row[3] = np.arctan2(rot[1, 0], rot[0, 0])
+    row[4] = velocity[0]
+    row[5] = velocity[1]
+    row[6] = _sideslip_rad(velocity[0], velocity[1]).item()
+    row[7] = omega[2]
+    row[8] = accel[0] + 0.0  # (gravity is along z)
+    row[9] = accel[1] + 0.0
+    row[10] = np.arctan2(rot[2, 1], rot[2, 2])
+    row[11] = -np.arcsin(np.minimum(np.maximum(rot[2, 0], -1.0), 1.0))
+    row[12] = steer
+    wheel = row[_N_BODY:_SENSOR_AT].reshape(_N_QUANTITIES, _N_WHEELS)
+    wheel[0] = _slip_ratio(spin, radius, vx_w)
+    wheel[1] = _slip_angle_rad(vx_w, vy_w)
+    wheel[2] = fx
+    wheel[3] = fy
+    wheel[4] = fz
+    wheel[5] = mu
+    wheel[6] = spin
+    wheel[7] = torque
+    wheel[8] = vx_w
+    wheel[9] = vy_w
+    total_fz = fz.sum()
+    exact[0] = acc[0]
+    exact[1] = acc[1]
+    exact[2] = gyro[2]
+    exact[3] = cm_vel[0]
+    exact[4] = steer
+    exact[5] = np.dot(fz, mu) / total_fz if total_fz > 0 else 0.0
+    exact[6:10] = spin
+    exact[10] = pos[0]
+    exact[11] = pos[1]
+    exact[12] = row[3]
+
+
+def _observe_args(car: CarPhysics) -> tuple:
+    """The car's live arrays that ``_observe_into`` reads (views: bind once)."""
+    return (car.rotation(), car.cm_velocity_body(), car.accelerometer(), car.gyro(),
+            car.steer_angles_rad(), car.position_m(), car.wheel_spin_radps(), car.radius_m,
+            car.fx_n, car.fy_n, car.fz_n, car.mu, car.vx_wheel_mps, car.vy_wheel_mps,
+            car.wheel_torque_nm())
+
+
 def observe(car: CarPhysics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Ground truth (body, wheel) and exact sensor values of the current snapshot."""
-    rot = car.rotation()
-    velocity = truth.horizontal_frame(rot, car.cm_velocity_body())
-    specific_force = car.accelerometer()
-    accel = truth.horizontal_frame(rot, specific_force) + np.array([0.0, 0.0, -9.81])
-    omega = truth.horizontal_frame(rot, car.gyro())
-    steer = float(car.steer_angles_rad().mean())
-    pos = car.position_m()
-    body = np.array([
-        car.snapshot_time_s, pos[0], pos[1], car.yaw_rad(), velocity[0], velocity[1],
-        float(truth.sideslip_rad(velocity[0], velocity[1])), omega[2], accel[0], accel[1],
-        float(np.arctan2(rot[2, 1], rot[2, 2])), float(-np.arcsin(np.clip(rot[2, 0], -1, 1))),
-        steer])
-    spin = car.wheel_spin_radps()
-    vx_w, vy_w = car.vx_wheel_mps, car.vy_wheel_mps
-    wheel = np.concatenate([
-        truth.slip_ratio(spin, car.radius_m, vx_w), truth.slip_angle_rad(vx_w, vy_w),
-        car.fx_n, car.fy_n, car.fz_n, car.mu, spin, car.wheel_torque_nm(), vx_w, vy_w])
-    fz = car.fz_n
-    mu_seen = float(fz @ car.mu / fz.sum()) if fz.sum() > 0 else 0.0
-    sensors = np.concatenate([[specific_force[0], specific_force[1], car.gyro()[2],
-                               car.cm_velocity_body()[0], steer, mu_seen], spin])
-    return body, wheel, sensors
+    row = np.empty((1, len(COLUMNS)))
+    exact = np.empty(_N_SENSOR)
+    _observe_into(row, 0, car.snapshot_time_s, exact, *_observe_args(car))
+    return row[0, :_N_BODY].copy(), row[0, _N_BODY:_SENSOR_AT].copy(), exact
+
+
+@njit
+def _finish_row(table, k, readings, beta_hat, steer_cmd, torque_cmd, steer_max, torque_max):
+    """Clip the commands and log them with the readings; return (steer, torques) clipped."""
+    steer = np.minimum(np.maximum(steer_cmd, -steer_max), steer_max)  # = np.clip
+    torque = np.minimum(np.maximum(torque_cmd, -torque_max), torque_max)
+    row = table[k]
+    row[_SENSOR_AT:_SENSOR_AT + _N_SENSOR] = readings
+    at = _SENSOR_AT + _N_SENSOR
+    row[at] = beta_hat
+    row[at + 1] = steer
+    row[at + 2:at + 6] = torque
+    return steer, torque
+
+
+@njit
+def _suspect(qpos, qvel, warning_counts, airborne_steps, timestep, spin):
+    """True if any divergence check might fail (``Simulation._check`` decides)."""
+    if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+        return True
+    if (warning_counts > 0).any():
+        return True
+    if (airborne_steps * timestep > AIRBORNE_LIMIT_S).any():
+        return True
+    return (np.abs(spin) > 1000.0).any()
 
 
 class Simulation:
@@ -102,29 +185,39 @@ class Simulation:
 
     def run(self, controller, duration_s: float, speed_mps: float, estimator=None) -> Episode:
         car, params = self.car, self.car.params
-        rng = np.random.default_rng(self.seed)
-        sensors = Sensors(self.noise, rng)
-        car.reset(speed_mps)
         ticks = int(round(duration_s / self.control_dt_s)) + 1
+        # The generator is this run's own, so the noise can be drawn in blocks.
+        sensors = Sensors(self.noise, np.random.default_rng(self.seed),
+                          prefetch_ticks=min(ticks, 1024))
+        car.reset(speed_mps)
         table = np.empty((ticks, len(COLUMNS)))
+        # Everything the tick reads, bound once: the per-tick Python is the
+        # controller's; the rest is a few compiled calls.
+        d, dt, control_dt, substeps = car.data, car.timestep_s, self.control_dt_s, self.substeps
+        observe_args = _observe_args(car)
+        exact = np.empty(_N_SENSOR)
+        check_args = (d.qpos, d.qvel, d.warning.number, car.airborne_steps, dt,
+                      car.wheel_spin_radps())
         start = time.perf_counter()
         for k in range(ticks):
-            body, wheel, exact = observe(car)
-            readings = dict(zip(SENSOR_COLUMNS, sensors.read(exact)))
-            beta_hat = estimator.estimate(readings) if estimator is not None else np.nan
-            t_s = k * self.control_dt_s
-            steer_cmd, torque_cmd = controller.act(t_s, readings, self.control_dt_s)
-            steer_cmd = float(np.clip(steer_cmd, -params.steer_max_rad, params.steer_max_rad))
-            torque_cmd = np.clip(torque_cmd, -params.wheel_torque_max_nm,
-                                 params.wheel_torque_max_nm)
-            table[k] = np.concatenate([body, wheel, list(readings.values()), [beta_hat],
-                                       [steer_cmd], torque_cmd])
+            _observe_into(table, k, d.time - dt, exact, *observe_args)
+            readings = sensors.read(exact)
+            values = dict(zip(SENSOR_COLUMNS, readings))
+            beta_hat = estimator.estimate(values) if estimator is not None else np.nan
+            steer_cmd, torque_cmd = controller.act(k * control_dt, values, control_dt)
+            steer_cmd, torque_cmd = _finish_row(table, k, readings, float(beta_hat),
+                                                float(steer_cmd),
+                                                np.asarray(torque_cmd, dtype=np.float64),
+                                                params.steer_max_rad, params.wheel_torque_max_nm)
             if k == ticks - 1:
                 break
+            # numpy's geometry, not a compiled copy: its tan/arctan differ from
+            # libm's in the last bit, and the steering feeds the dynamics.
             car.command(ackermann_rad(steer_cmd, params.wheelbase_m, params.track_m),
-                        torque_cmd, self.control_dt_s)
-            car.step(self.substeps)
-            self._check(car)
+                        torque_cmd, control_dt)
+            car.step(substeps)
+            if _suspect(*check_args):
+                self._check(car)
         return Episode(COLUMNS, table, time.perf_counter() - start)
 
     def _check(self, car: CarPhysics) -> None:

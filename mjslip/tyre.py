@@ -1,9 +1,10 @@
 """Tyre model: transient combined slip with saturation at mu * Fz.
 
 Pure, vectorised functions over arrays of any shape (``(4,)`` for one car,
-``(nsim, 4)`` for a batch), compiled with numba so the physics loop can call
-them without Python. Forces are in the wheel frame projected on the road
-plane (ISO 8855: x along the wheel heading, y to the left).
+``(nsim, 4)`` for a batch) or scalars, compiled with numba so the physics
+loop can call them without Python (it calls them per wheel, on scalars).
+Forces are in the wheel frame projected on the road plane (ISO 8855: x
+along the wheel heading, y to the left).
 
 Steady-state force (a normalised-slip Magic Formula, one shape for both
 directions, so the friction limit is a circle):
@@ -40,6 +41,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from mjslip.native import njit
 
@@ -67,6 +70,23 @@ class TyreParams(NamedTuple):
     """Rolling-resistance coefficient f_r (an axle moment -f_r Fz R), 1."""
 
 
+def _where(condition, x, y):
+    """``np.where``, except that compiled with scalar arguments it returns a scalar.
+
+    numba's own ``np.where`` returns a 0-d array for scalars, which turns every
+    later operation into array arithmetic; the physics loop calls the tyre
+    functions per wheel on scalars.
+    """
+    return np.where(condition, x, y)
+
+
+@overload(_where)
+def _where_compiled(condition, x, y):
+    if all(isinstance(t, (types.Number, types.Boolean)) for t in (condition, x, y)):
+        return lambda condition, x, y: x if condition else y
+    return lambda condition, x, y: np.where(condition, x, y)
+
+
 @njit
 def normalised_force(s, shape_factor):
     """F / (mu Fz) against normalised slip s >= 0 (slope 1 at 0, peak 1)."""
@@ -82,8 +102,8 @@ def steady_state_forces(kappa, tan_alpha, fz_n, mu, stiffness_x_n, stiffness_y_n
     s_y = stiffness_y_n_per_rad * tan_alpha / grip_n
     s = np.hypot(s_x, s_y)
     small = s < 1e-9
-    safe_s = np.where(small, 1.0, s)
-    ratio = np.where(small, 1.0, normalised_force(safe_s, shape_factor) / safe_s)  # F/s
+    safe_s = _where(small, 1.0, s)
+    ratio = _where(small, 1.0, normalised_force(safe_s, shape_factor) / safe_s)  # F/s
     scale = grip_n * ratio * (fz_n > 0)
     return scale * s_x, scale * s_y
 
@@ -93,8 +113,8 @@ def relax_deflection(deflection_m, slip_velocity_mps, speed_mps, relaxation_leng
     """Exact step of dq/dt = slip_velocity - |speed| q / sigma, inputs held over dt."""
     x = np.abs(speed_mps) * (dt_s / relaxation_length_m)
     small = x < 1e-8
-    safe_x = np.where(small, 1.0, x)
-    gain = dt_s * np.where(small, 1.0 - 0.5 * x, -np.expm1(-safe_x) / safe_x)
+    safe_x = _where(small, 1.0, x)
+    gain = dt_s * _where(small, 1.0 - 0.5 * x, -np.expm1(-safe_x) / safe_x)
     return deflection_m * np.exp(-x) + slip_velocity_mps * gain
 
 
@@ -130,7 +150,7 @@ def transient_step(u_m, v_m, vx_mps, vy_mps, omega_radps, fz_n, mu, fz0_n, radiu
     magnitude = np.hypot(fx, fy)
     limit = mu * np.maximum(fz_n, 0.0)
     over = magnitude > limit
-    clip = np.where(over, limit / np.where(over, magnitude, 1.0), 1.0)
+    clip = _where(over, limit / _where(over, magnitude, 1.0), 1.0)
     return u, v, fx * clip, fy * clip
 
 

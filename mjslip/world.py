@@ -106,9 +106,11 @@ class World:
 
 def build_world(surfaces: list[Surface], car: dict[str, float] | None = None,
                 physics_rate_hz: float = 500.0, where: str = "",
-                edit: Callable[[mujoco.MjSpec], None] | None = None) -> World:
+                edit: Callable[[mujoco.MjSpec], None] | None = None,
+                cones: list[tuple[float, float]] = ()) -> World:
     """Compile the car (with overrides) on the given friction surfaces.
 
+    ``cones`` are drawn (visual only: hits are a metric, not a contact);
     ``edit``, if given, changes the spec last, before compilation (test rigs).
     """
     if not surfaces:
@@ -139,6 +141,10 @@ def build_world(surfaces: list[Surface], car: dict[str, float] | None = None,
                      -ROAD_THICKNESS_M / 2],
                 friction=[surface.mu, 0.005, 0.0001], condim=3, contype=1, conaffinity=2,
                 rgba=_mu_colour(surface.mu))
+    for i, (x, y) in enumerate(cones):
+        world_body.add_geom(name=f"cone_{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                            size=[0.15, 0.35, 0], pos=[x, y, 0.35], contype=0, conaffinity=0,
+                            rgba=[1.0, 0.45, 0.0, 1.0])
     world_body.add_light(pos=[0, 0, 50], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
 
     contact_data = 1 | 2  # found, force

@@ -179,9 +179,6 @@ def test_standstill_stays_put(standstill):
         assert np.abs(log[f"slip_ratio_{w}"]).max() < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "SpeedHold's PI integrates the default speed-sensor noise at standstill: with "
-    "speed_kmh=0 the car creeps 1.1 cm (seed 0) to 1.8 cm (seed 2) in 3 s"))
 def test_standstill_with_default_noise_stays_within_1cm():
     drift = []
     for seed in range(5):
@@ -247,9 +244,6 @@ def test_braking_stays_finite(braking):
     assert ep.column("vx_mps")[150] < 5.0  # it does brake hard
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "braking from 15 m/s with target 0 does not come to rest: the car reverses to "
-    "vx=-1.85 m/s at 3.5 s and is still at -1.6 m/s at 5 s"))
 def test_braking_comes_to_rest(braking):
     ep, _ = braking
     vx = ep.column("vx_mps")
@@ -257,9 +251,6 @@ def test_braking_comes_to_rest(braking):
     assert abs(vx[-1]) < 0.2
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "brake torque is a signed motor torque: once a wheel locks it is spun backwards "
-    "(slip_ratio_rl reaches -23 at vx=1.8 m/s), which no friction brake can do"))
 def test_braked_wheel_never_spins_backwards(braking):
     ep, _ = braking
     log = ep.as_dict()
