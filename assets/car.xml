@@ -35,6 +35,10 @@
     <numeric name="drive_front_share" data="0.5"/>
     <numeric name="brake_front_share" data="0.6"/>
     <numeric name="steering_ratio" data="16.0"/>
+    <!-- Per-wheel drive motor: torque falls as power / spin rate above base
+         speed and is zero past the top speed (brakes are not limited). -->
+    <numeric name="wheel_power_max_w" data="40000"/>
+    <numeric name="wheel_speed_max_radps" data="250"/>
   </custom>
 
   <default>

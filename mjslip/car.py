@@ -102,8 +102,9 @@ class CarPhysics:
         # The compiled calls' arguments, bound once (params are frozen, the
         # arrays are views updated in place): per tick only the commands change.
         self._command_args = (self._steer_act, self._steer_ctrl, self._torque_ctrl,
-                              self._frictionloss, self._spin_dofs, self._planar_vel,
-                              self._drag_coef, self._chassis_xfrc)
+                              self._frictionloss, self._spin_dofs, self._spin,
+                              self.params.wheel_power_max_w, self.params.wheel_speed_max_radps,
+                              self._planar_vel, self._drag_coef, self._chassis_xfrc)
         self._step_args = (m._address, d._address, self.timestep_s, self.radius_m,
                            self._tyre_fields, self._fz0, self._surface_mu, self._hub_vel,
                            self._hub_xmat, self._spin, self._contact, self._wheel_xfrc,
@@ -135,7 +136,10 @@ class CarPhysics:
 
         The rack actuator integrates a rate; the rate is chosen to reach the
         target in hold_s and MuJoCo clips it to the rack's rate limit (and
-        the angle to its range).
+        the angle to its range). Torque > 0 drives, limited to the motor's
+        power over the spin rate and to zero past its top speed; torque < 0
+        brakes, as a dry-friction torque on the spin joint (it can lock a
+        wheel, never turn it backwards).
         """
         _command(np.asarray(steer_rad, dtype=np.float64),
                  np.asarray(torque_nm, dtype=np.float64), hold_s, *self._command_args)
@@ -221,11 +225,14 @@ class CarPhysics:
 
 @njit
 def _command(steer_rad, torque_nm, hold_s, steer_act, steer_ctrl, torque_ctrl, frictionloss,
-             spin_dofs, planar_vel, drag_coef, chassis_xfrc):
+             spin_dofs, spin, power_max, speed_max, planar_vel, drag_coef, chassis_xfrc):
     steer_ctrl[:] = (steer_rad - steer_act) / hold_s
-    # Positive torque drives (the motor); negative brakes (dry friction).
+    # Positive torque drives (the motor, power- and speed-limited); negative
+    # brakes (dry friction).
     for i in range(torque_nm.shape[0]):
-        torque_ctrl[i] = max(torque_nm[i], 0.0)
+        omega = abs(spin[i])
+        drive = min(max(torque_nm[i], 0.0), power_max / max(omega, 1e-6))
+        torque_ctrl[i] = drive if omega < speed_max else 0.0
         frictionloss[spin_dofs[i]] = max(-torque_nm[i], 0.0)
     # Aerodynamic drag on the chassis, held over the control tick.
     speed = np.hypot(planar_vel[0], planar_vel[1])

@@ -40,6 +40,8 @@ class VehicleParams:
     steer_rate_max_radps: float
     steering_ratio: float
     wheel_torque_max_nm: float
+    wheel_power_max_w: float
+    wheel_speed_max_radps: float
     drive_front_share: float
     brake_front_share: float
     drag_area_m2: float
@@ -79,6 +81,8 @@ class VehicleParams:
             "steer_rate_max_radps": self.steer_rate_max_radps,
             "steering_ratio": self.steering_ratio,
             "wheel_torque_max_nm": self.wheel_torque_max_nm,
+            "wheel_power_max_w": self.wheel_power_max_w,
+            "wheel_speed_max_radps": self.wheel_speed_max_radps,
             "static_load_n": [float(x) for x in self.static_load_n],
             "tyre": t._asdict(),
         }
@@ -129,6 +133,8 @@ def vehicle_params(model: mujoco.MjModel) -> VehicleParams:
         steer_rate_max_radps=float(steer.ctrlrange[1]),
         steering_ratio=_numeric(model, "steering_ratio"),
         wheel_torque_max_nm=float(model.actuator("fl_torque").ctrlrange[1]),
+        wheel_power_max_w=_numeric(model, "wheel_power_max_w"),
+        wheel_speed_max_radps=_numeric(model, "wheel_speed_max_radps"),
         drive_front_share=_numeric(model, "drive_front_share"),
         brake_front_share=_numeric(model, "brake_front_share"),
         drag_area_m2=_numeric(model, "drag_area_m2"),
@@ -289,6 +295,10 @@ CAR_OVERRIDES: dict[str, Override] = {
                                      _set_steer_rate),
     "wheel_torque_max_nm": Override(0, 20000, "drive/brake torque limit per wheel, N m",
                                     _set_torque_max),
+    "wheel_power_max_w": Override(0, 1e6, "drive power limit per wheel, W",
+                                  _set_numeric("wheel_power_max_w")),
+    "wheel_speed_max_radps": Override(0, 2000, "drive motor top speed, rad/s",
+                                      _set_numeric("wheel_speed_max_radps")),
     "steering_ratio": Override(1, 40, "steering-wheel to road-wheel angle ratio",
                                _set_numeric("steering_ratio")),
     "drive_front_share": Override(0, 1, "share of drive torque on the front axle",

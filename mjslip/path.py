@@ -125,6 +125,14 @@ class Path:
         beyond = np.asarray(s_m) - inside
         return x + beyond * np.cos(psi), y + beyond * np.sin(psi), psi
 
+    def curvature_at(self, s_m: float) -> float:
+        """Curvature at arc length s (0 beyond the ends of an open path)."""
+        if self.closed:
+            s_m = s_m % self.length_m
+        elif not 0.0 <= s_m <= self.length_m:
+            return 0.0
+        return float(np.interp(s_m, self.s, self.kappa))
+
     def curvature_ahead(self, s_m: float, distance_m: float) -> float:
         """Largest |curvature| over [s, s + distance] (wrapping on a loop)."""
         if self.closed:

@@ -81,9 +81,13 @@ def plot_track(log: dict[str, np.ndarray], scenario, out_dir: Path, title: str) 
         ax.add_patch(Circle((x, y), CONE_RADIUS_M * 3, color="tab:orange"))
     ax.plot(log["x_m"], log["y_m"], color="k", lw=1.2, label="driven (centre of mass)")
     x_span = (log["x_m"].min() - 20, log["x_m"].max() + 20)
-    y_span = (log["y_m"].min() - 15, log["y_m"].max() + 15)
-    ax.set(xlim=x_span, ylim=y_span, xlabel="x [m]", ylabel="y [m]", title=title)
-    ax.set_aspect("equal", adjustable="datalim")
+    y_span = (log["y_m"].min() - 8, log["y_m"].max() + 8)
+    ax.set(xlim=x_span, ylim=y_span, xlabel="x [m]", ylabel="y [m]")
+    # A long, narrow course is unreadable at equal scale: stretch y, and say so.
+    stretched = (x_span[1] - x_span[0]) > 6 * (y_span[1] - y_span[0])
+    if not stretched:
+        ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title + (" (y stretched)" if stretched else ""))
     ax.legend(loc="upper left")
     path = out_dir / "track.png"
     fig.savefig(path, dpi=90)

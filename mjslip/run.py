@@ -17,7 +17,7 @@ from mjslip.car import CarPhysics
 from mjslip.errors import UserError
 from mjslip.scenario import Scenario
 from mjslip.sim import Episode, Simulation
-from mjslip.world import build_world
+from mjslip.world import build_world, uniform
 
 CONTROLLERS = ("driver",)
 """``driver``: the scenario's reference (open-loop steering or path following)."""
@@ -56,12 +56,15 @@ def sine_dwell_a_rad(scenario: Scenario) -> float:
     key = (tuple(sorted(scenario.car.items())), scenario.speed_kmh, scenario.road.mu,
            scenario.sim.physics_rate_hz)
     if key not in _A_CACHE:
-        world = build_world(scenario.surfaces(), scenario.car, scenario.sim.physics_rate_hz)
+        pad = uniform(scenario.road.mu, -100.0, scenario.speed_mps * 20 + 200.0, 1000.0)
+        world = build_world(pad, scenario.car, scenario.sim.physics_rate_hz)
         car = CarPhysics(world)
         rate = np.radians(13.5) / car.params.steering_ratio
         ramp = SteerProgramme("ramp", rate, 0.5)
         sim = Simulation(car, scenario.sim.control_rate_hz, "none", 0)
-        duration = 0.5 + 0.6 / rate
+        # Long enough to pass 0.3 g with margin (twice the linear model's angle).
+        linear = car.params.wheelbase_m * 0.3 * 9.81 / scenario.speed_mps ** 2
+        duration = 0.5 + 2.0 * linear / rate + 1.0
         ep = sim.run(OpenLoopDriver(car.params, scenario.speed_mps, ramp), duration,
                      scenario.speed_mps)
         n = max(int(0.25 * scenario.sim.control_rate_hz), 1)
@@ -82,9 +85,9 @@ def make_controller(name: str, car: CarPhysics, scenario: Scenario, seed: int = 
     if ref.kind == "path":
         kw = dict(ay_max_g=ref.ay_max_g, coast_from_x_m=ref.coast_from_x_m)
         if ref.overtake:
-            lanes = [scenario.lane_path(k) for k in range(scenario.road.lanes)]
-            return OvertakingDriver(car.params, lanes, ref.lane, Traffic(scenario),
-                                    speed_profile(scenario), **kw)
+            return OvertakingDriver(car.params, scenario.lane_path(ref.lane),
+                                    scenario.road.lane_width_m, scenario.road.lanes, ref.lane,
+                                    Traffic(scenario), speed_profile(scenario), **kw)
         return PathFollower(car.params, scenario.reference_path(), speed_profile(scenario), **kw)
     excitation = None
     if ref.torque_rms_nm > 0:
@@ -102,7 +105,7 @@ def simulate(scenario: Scenario, seed: int = 0, controller: str = "driver"):
     car = CarPhysics(world)
     sim = Simulation(car, scenario.sim.control_rate_hz, scenario.sim.noise, seed)
     episode = sim.run(make_controller(controller, car, scenario, seed), scenario.duration_s,
-                      scenario.speed_mps)
+                      scenario.speed_mps, start_pose=scenario.start_pose())
     return episode, car
 
 

@@ -204,6 +204,13 @@ class Scenario:
             return Path.from_waypoints(knots)
         return self.lane_path(self.reference.lane)
 
+    def start_pose(self) -> tuple[float, float, float]:
+        """(x, y, yaw) where the car starts: the start of the path it follows."""
+        if self.reference.kind != "path":
+            return 0.0, 0.0, 0.0
+        x, y, psi = self.reference_path().at(0.0)
+        return float(x), float(y), float(psi)
+
     def surfaces(self) -> list[world_mod.Surface]:
         r = self.road
         line = self.centreline()

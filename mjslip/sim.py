@@ -183,13 +183,15 @@ class Simulation:
         self.control_dt_s = 1.0 / control_rate_hz
         self.substeps = int(round(self.control_dt_s / car.timestep_s))
 
-    def run(self, controller, duration_s: float, speed_mps: float, estimator=None) -> Episode:
+    def run(self, controller, duration_s: float, speed_mps: float, estimator=None,
+            start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Episode:
+        """Drive for duration_s from start_pose (x, y, yaw), rolling at speed_mps."""
         car, params = self.car, self.car.params
         ticks = int(round(duration_s / self.control_dt_s)) + 1
         # The generator is this run's own, so the noise can be drawn in blocks.
         sensors = Sensors(self.noise, np.random.default_rng(self.seed),
                           prefetch_ticks=min(ticks, 1024))
-        car.reset(speed_mps)
+        car.reset(speed_mps, *start_pose)
         table = np.empty((ticks, len(COLUMNS)))
         # Everything the tick reads, bound once: the per-tick Python is the
         # controller's; the rest is a few compiled calls.
