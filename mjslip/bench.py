@@ -15,10 +15,20 @@ share of bare MuJoCo speed the closed loop keeps.
 Both figures are medians over ``repeats`` timed runs, the two kinds
 interleaved; ``*_cpu`` are the same from process CPU time. Everything runs
 in this process and thread (one core).
+
+sweep_sim_rtf: simulated seconds per wall second of the seed-001 grid (both
+slaloms, sine with dwell, double lane change at 60, 70, ..., 110 km/h on mu
+0.6, 0.8, 1.0: 72 episodes, one seed) run by ``mjslip sweep`` with
+``sweep_workers`` processes into a temporary directory, once (it is long).
+``sweep_peak_rss_mb`` is the largest resident memory of a worker process.
+Processes, not ``mujoco.batch``: each episode's tyre loop is compiled per
+car, and two worker processes keep both cores busy (measured in the
+README).
 """
 
 from __future__ import annotations
 
+import json
 import resource
 import statistics
 import tempfile
@@ -64,7 +74,35 @@ def _bare_once(model: mujoco.MjModel, data: mujoco.MjData, state0: np.ndarray, n
     return time.perf_counter() - wall, time.process_time() - cpu
 
 
-def run(repeats: int = 5) -> dict:
+SWEEP_SCENARIOS = ("slalom-18m", "slalom-36m", "sine-with-dwell", "double-lane-change")
+SWEEP_SPEEDS_KMH = (60.0, 70.0, 80.0, 90.0, 100.0, 110.0)
+SWEEP_MUS = (0.6, 0.8, 1.0)
+
+
+def sweep_throughput(workers: int = 2) -> dict:
+    """Run the seed-001 grid once with ``workers`` processes; figures as in the module doc."""
+    from mjslip import sweep as sweep_mod
+    points = sweep_mod.plan(list(SWEEP_SCENARIOS), list(SWEEP_SPEEDS_KMH), list(SWEEP_MUS), [0])
+    with tempfile.TemporaryDirectory(prefix="mjslip-bench-sweep-") as tmp:
+        summary = sweep_mod.sweep(Path(tmp) / "grid", points, workers=workers, progress=False,
+                                  echo=False)
+        entries = json.loads((Path(tmp) / "grid" / "manifest.json").read_text())["episodes"]
+    sim_s = sum(e.get("sim_time_s") or 0.0 for e in entries)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return {
+        "sweep_episodes": len(points),
+        "sweep_ok": summary["ok"],
+        "sweep_errors": summary["errors"],
+        "sweep_workers": workers,
+        "sweep_wall_s": round(summary["wall_time_s"], 2),
+        "sweep_sim_s": round(sim_s, 1),
+        "sweep_sim_rtf": round(sim_s / summary["wall_time_s"], 1),
+        "sweep_peak_rss_mb": round(max(children, resource.getrusage(
+            resource.RUSAGE_SELF).ru_maxrss / 1024), 1),
+    }
+
+
+def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
     """Benchmark report (see the module doc); medians over ``repeats`` runs."""
     if repeats < 1:
         raise ValueError("repeats must be >= 1")
@@ -99,7 +137,7 @@ def run(repeats: int = 5) -> dict:
 
     closed_rtf, bare_rtf = rtf(closed, 0), rtf(bare, 0)
     closed_cpu, bare_cpu = rtf(closed, 1), rtf(bare, 1)
-    return {
+    report = {
         "scenario": SCENARIO,
         "controller": _controller_name(),
         "sim_time_s": round(sim_s, 9),
@@ -118,3 +156,6 @@ def run(repeats: int = 5) -> dict:
         "control_rate_hz": sc.sim.control_rate_hz,
         "repeats": repeats,
     }
+    if sweep_workers:
+        report.update(sweep_throughput(sweep_workers))
+    return report

@@ -100,7 +100,7 @@ def cmd_check(args) -> int:
 
 def cmd_bench(args) -> int:
     from mjslip import bench
-    report = bench.run(repeats=args.repeats)
+    report = bench.run(repeats=args.repeats, sweep_workers=args.sweep_workers)
     if args.json:
         _print_json(report)
     else:
@@ -146,6 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="closed-loop against bare MuJoCo stepping")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--sweep-workers", type=int, default=2,
+                   help="processes for the seed-001 grid sweep (0 = skip it)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
     return parser

@@ -135,13 +135,15 @@ class Path:
 
     def curvature_ahead(self, s_m: float, distance_m: float) -> float:
         """Largest |curvature| over [s, s + distance] (wrapping on a loop)."""
+        abs_kappa = np.abs(self.kappa)
         if self.closed:
             s_m = s_m % self.length_m
-            ahead = (self.s >= s_m) & (self.s <= s_m + distance_m)
-            ahead |= self.s <= s_m + distance_m - self.length_m
-        else:
-            ahead = (self.s >= s_m) & (self.s <= s_m + distance_m)
-        return float(np.abs(self.kappa[ahead]).max()) if ahead.any() else 0.0
+        lo, hi = np.searchsorted(self.s, (s_m, s_m + distance_m))
+        worst = float(abs_kappa[lo:hi + 1].max()) if lo < len(self.s) else 0.0
+        if self.closed and s_m + distance_m > self.length_m:
+            wrap = int(np.searchsorted(self.s, s_m + distance_m - self.length_m))
+            worst = max(worst, float(abs_kappa[:wrap + 1].max()))
+        return worst
 
     def project(self, x: float, y: float, s_hint: float | None = None,
                 window_m: float = 30.0) -> tuple[float, float]:
@@ -150,12 +152,17 @@ class Path:
         With s_hint only the window around it is searched, so a path that
         comes back near itself is followed, not jumped.
         """
+        n = len(self.s)
         if s_hint is None:
-            candidates = np.arange(len(self.s))
+            candidates = np.arange(n)
+        elif self.closed:
+            centre = int(np.searchsorted(self.s, s_hint % self.length_m))
+            half = int(window_m / (self.length_m / (n - 1))) + 1
+            candidates = np.arange(centre - half, centre + half) % n
         else:
-            window = s_hint + np.arange(-window_m, window_m, STEP_M / 2)
-            window = np.mod(window, self.length_m) if self.closed else window
-            candidates = np.unique(np.clip(np.searchsorted(self.s, window), 0, len(self.s) - 1))
+            lo, hi = np.searchsorted(self.s, (s_hint - window_m, s_hint + window_m))
+            lo = min(int(lo), n - 1)
+            candidates = np.arange(lo, max(int(hi), lo) + 1).clip(max=n - 1)
         dx, dy = x - self.x[candidates], y - self.y[candidates]
         i = int(candidates[int(np.argmin(dx * dx + dy * dy))])
         lateral = -(x - self.x[i]) * np.sin(self.psi[i]) + (y - self.y[i]) * np.cos(self.psi[i])
