@@ -86,7 +86,7 @@ def plot_track(log: dict[str, np.ndarray], scenario, out_dir: Path, title: str) 
     # A long, narrow course is unreadable at equal scale: stretch y, and say so.
     stretched = (x_span[1] - x_span[0]) > 6 * (y_span[1] - y_span[0])
     if not stretched:
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_aspect("equal", adjustable="box")
     ax.set_title(title + (" (y stretched)" if stretched else ""))
     ax.legend(loc="upper left")
     path = out_dir / "track.png"
