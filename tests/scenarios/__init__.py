@@ -1,0 +1,1 @@
+"""Per-scenario suites (a package, so that its conftest does not shadow tests/conftest.py)."""

@@ -1,0 +1,188 @@
+"""double-lane-change: the ISO 3888-2 obstacle-avoidance course in cones, throttle released.
+
+Grid: 80 km/h (default) and 60 km/h on mu 1. Checked: the course geometry
+against the standard (sections 12 / 13.5 / 11 / 12.5 / 12 m, lane widths
+1.1 w + 0.25, w + 1, max(1.3 w + 0.25, 3)); the car in the right lane at the
+middle of each section; cones_hit recounted from the log and on synthetic
+logs; passed consistent; throttle released at the course.
+
+Known defect (strict xfail below): the reference path's cosine blends reach
+each lane centre exactly at the lane's first cone, with a peak curvature of
+0.11 1/m; the driver's curvature limit (ay_max_g = 2 g) caps the speed to
+sqrt(2 g / 0.11) ~ 13.4 m/s (48 km/h) before the course whatever speed_kmh
+asks, so the course is not "entered at constant speed"; and the car is
+0.4-0.6 m short of the offset lane's centre at its first cones, so 3-5
+cones are hit at every speed from 30 to 80 km/h.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mjslip import metrics as metrics_mod
+from mjslip.scenario import Cones
+
+NAME = "double-lane-change"
+SPEEDS = [80.0, 60.0]
+
+
+@pytest.fixture(scope="module", params=SPEEDS, ids=lambda v: f"{v:g}kmh-mu1")
+def grid_run(request, tools):
+    return tools.run(NAME, speed_kmh=request.param, mu=1.0)
+
+
+@pytest.fixture(scope="module")
+def default_run(tools):
+    return tools.run(NAME)
+
+
+def sections(scenario):
+    """[(x_start, x_end, centre_y or None, width)] of ISO 3888-2 for this scenario's w."""
+    w, x0 = scenario.cones.vehicle_width_m, scenario.cones.start_x_m
+    entry, middle, exit_ = 1.1 * w + 0.25, w + 1.0, max(1.3 * w + 0.25, 3.0)
+    offset = entry / 2 + 1.0 + middle / 2
+    lengths = [12.0, 13.5, 11.0, 12.5, 12.0]
+    lanes = [(0.0, entry), (None, 0), (offset, middle), (None, 0), (0.0, exit_)]
+    out, x = [], x0
+    for length, (centre, width) in zip(lengths, lanes):
+        out.append((x, x + length, centre, width))
+        x += length
+    return out
+
+
+def test_course_geometry_follows_iso_3888_2(default_run, tools):
+    sc = default_run.scenario
+    cones = np.array(sc.course()[0])
+    secs = sections(sc)
+    assert secs[-1][1] - secs[0][0] == pytest.approx(61.0)
+    for x_start, x_end, centre, width in secs:
+        inside = (cones[:, 0] >= x_start - 1e-9) & (cones[:, 0] <= x_end + 1e-9)
+        if centre is None:  # free sections hold no cones strictly inside
+            strict = (cones[:, 0] > x_start + 1e-9) & (cones[:, 0] < x_end - 1e-9)
+            assert not strict.any()
+            continue
+        ys = cones[inside, 1]
+        left, right = ys[ys > centre], ys[ys < centre]
+        assert len(left) == len(right) >= 2
+        # Cone centres sit one radius outside the lane edge.
+        assert left.min() - right.max() - 2 * tools.CONE_RADIUS_M == pytest.approx(width)
+        assert (left.min() + right.max()) / 2 == pytest.approx(centre)
+    # The offset lane's right edge lies 1 m left of the entry lane's left edge (check).
+    entry, middle = secs[0], secs[2]
+    assert (middle[2] - middle[3] / 2) - (entry[2] + entry[3] / 2) == pytest.approx(1.0)
+
+
+def test_log_is_finite(grid_run, tools):
+    tools.assert_log_finite(grid_run.episode)
+
+
+def test_car_in_each_lane_at_section_middles(grid_run):
+    """At the middle of each coned section the centre of mass is inside that lane."""
+    log = grid_run.log
+    for x_start, x_end, centre, width in sections(grid_run.scenario):
+        if centre is None:
+            continue
+        y = np.interp((x_start + x_end) / 2, log["x_m"], log["y_m"])
+        assert abs(y - centre) < width / 2, (x_start, y, centre)
+
+
+def test_metrics_consistent(grid_run, tools):
+    m = grid_run.metrics
+    assert m["cones_hit"] == tools.count_cone_hits(grid_run)
+    completed = grid_run.log["x_m"].max() >= tools.course_end_x(grid_run.scenario)
+    assert completed
+    assert m["passed"] == float(m["cones_hit"] == 0 and completed)
+    assert 0 <= m["max_lateral_deviation_m"] < 1.5
+
+
+def test_throttle_released_at_the_course(grid_run):
+    log, sc = grid_run.log, grid_run.scenario
+    # GNSS x is noisy (a few cm): allow a tick either side of the line.
+    past = log["x_m"] > sc.reference.coast_from_x_m + 0.5
+    for w in ("fl", "fr", "rl", "rr"):
+        assert np.all(log[f"torque_cmd_{w}_nm"][past] == 0.0)
+    v = log["vx_mps"][past]
+    assert v.max() <= v[0] + 0.05
+
+
+def test_no_more_lateral_acceleration_than_friction(grid_run, tools):
+    assert tools.friction_utilisation(grid_run).max() <= 1.05
+    assert grid_run.metrics["peak_ay_mps2"] <= 1.05 * grid_run.scenario.road.mu * tools.G
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG (scenario/course): the ISO 3888-2 reference path has a peak curvature of 0.11 1/m, "
+    "so the driver's curvature limit (ay_max_g = 2 g) brakes to ~13.4 m/s before the course "
+    "whatever speed_kmh is: at 80 km/h the car reaches x = 100 m at ~48 km/h, not 'entered "
+    "at constant speed' (REFERENCE.md: entry about 80 km/h)"))
+def test_course_entered_at_the_scenario_speed(default_run):
+    log, sc = default_run.log, default_run.scenario
+    v_entry = np.interp(sc.cones.start_x_m, log["x_m"], log["vx_mps"])
+    assert v_entry == pytest.approx(sc.speed_mps, rel=0.05)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG (scenario/course): ISO 3888-2 is never passed, even at 50 km/h on mu 1 (3-5 cones "
+    "hit at 30-80 km/h): the path reaches the offset lane's centre exactly at its first cone "
+    "and the car is 0.4-0.6 m short of it there (driver lag), over the lane's right-hand cones"))
+def test_passes_at_50_kmh(tools):
+    m = tools.run(NAME, speed_kmh=50.0, mu=1.0).metrics
+    assert m["cones_hit"] == 0 and m["passed"] == 1.0
+
+
+# --- cones_hit on synthetic logs ------------------------------------------------------------
+
+def synthetic_log(x, y, yaw):
+    x = np.asarray(x, dtype=float)
+    return {"x_m": x, "y_m": np.broadcast_to(np.asarray(y, float), x.shape).copy(),
+            "yaw_rad": np.broadcast_to(np.asarray(yaw, float), x.shape).copy()}
+
+
+def with_points(scenario, points):
+    return dataclasses.replace(scenario, cones=Cones(layout="points", points=tuple(points)))
+
+
+def test_cones_hit_synthetic_straight_pass(default_run):
+    """A car driving straight through a cone hits it; passing 1 m clear of it does not."""
+    p = default_run.params
+    sc = with_points(default_run.scenario, [(50.0, 0.0)])
+    x = np.arange(0.0, 100.0, 0.1)
+    through = metrics_mod.cones_hit(synthetic_log(x, 0.0, 0.0), sc, p)
+    assert through == {"cones_hit": 1.0}
+    clear_y = p.body_half_width_m + 0.15 + 1.0
+    for side in (1.0, -1.0):
+        assert metrics_mod.cones_hit(synthetic_log(x, side * clear_y, 0.0), sc, p)["cones_hit"] == 0
+    # Just touching (the disc 1 cm into the body's side) counts; 1 cm clear does not.
+    inside = p.body_half_width_m + 0.15 - 0.01
+    outside = p.body_half_width_m + 0.15 + 0.01
+    assert metrics_mod.cones_hit(synthetic_log(x, inside, 0.0), sc, p)["cones_hit"] == 1
+    assert metrics_mod.cones_hit(synthetic_log(x, outside, 0.0), sc, p)["cones_hit"] == 0
+
+
+def test_cones_hit_synthetic_counts_each_cone_once(default_run):
+    p = default_run.params
+    sc = with_points(default_run.scenario, [(20.0, 0.0), (40.0, 0.0), (60.0, 5.0)])
+    x = np.arange(0.0, 100.0, 0.05)  # many ticks overlap each cone: each counts once
+    assert metrics_mod.cones_hit(synthetic_log(x, 0.0, 0.0), sc, p)["cones_hit"] == 2
+
+
+def test_cones_hit_synthetic_uses_the_heading(default_run):
+    """A car driving along +y (yaw 90 deg) is 1.76 m wide in x and 4.5 m long in y."""
+    p = default_run.params
+    y = np.arange(-50.0, 50.0, 0.1)
+    sideways = p.body_half_width_m + 0.15 + 0.3  # clear of its side, within its half length
+    sc = with_points(default_run.scenario, [(sideways, 0.0)])
+    log = {"x_m": np.zeros_like(y), "y_m": y, "yaw_rad": np.full_like(y, np.pi / 2)}
+    assert metrics_mod.cones_hit(log, sc, p)["cones_hit"] == 0
+    log_yaw0 = {"x_m": np.zeros(1), "y_m": np.zeros(1), "yaw_rad": np.zeros(1)}
+    # Same cone against a car at rest with yaw 0: within its half length along x, a hit.
+    assert metrics_mod.cones_hit(log_yaw0, sc, p)["cones_hit"] == 1
+
+
+def test_cones_hit_synthetic_no_cones(default_run):
+    sc = with_points(default_run.scenario, [])
+    log = synthetic_log(np.arange(0.0, 10.0, 1.0), 0.0, 0.0)
+    assert metrics_mod.cones_hit(log, sc, default_run.params) == {"cones_hit": 0.0}

@@ -1,0 +1,118 @@
+"""lane-change-iso3888-1: the ISO 3888-1 double lane change in cones at constant speed.
+
+Grid: 60 and 80 km/h on mu 1.0 and 0.8. Checked: course geometry against
+the standard as documented (sections 15 / 30 / 25 / 25 / 15 m = 110 m,
+lane widths 1.1 w + 0.25, 1.2 w + 0.25, 1.3 w + 0.25, offset 3.5 m); the
+car in the right lane at the middle of each coned section; cones_hit
+recounted from the log; passed consistent; speed held.
+
+At 60 km/h the course is passed on both surfaces. At 80 km/h the
+reference path's cosine blends (peak curvature 0.028 1/m at the knots)
+ask ~1.4 g, more than the road gives, and exit-lane cones are hit: an
+honest failure, checked for consistency only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+NAME = "lane-change-iso3888-1"
+GRID = [(60.0, 1.0), (60.0, 0.8), (80.0, 1.0), (80.0, 0.8)]
+
+
+@pytest.fixture(scope="module", params=GRID, ids=lambda p: f"{p[0]:g}kmh-mu{p[1]:g}")
+def grid_run(request, tools):
+    speed, mu = request.param
+    return tools.run(NAME, speed_kmh=speed, mu=mu)
+
+
+@pytest.fixture(scope="module")
+def default_run(tools):
+    return tools.run(NAME)
+
+
+def sections(scenario):
+    w, x0 = scenario.cones.vehicle_width_m, scenario.cones.start_x_m
+    lengths = [15.0, 30.0, 25.0, 25.0, 15.0]
+    lanes = [(0.0, 1.1 * w + 0.25), (None, 0.0), (3.5, 1.2 * w + 0.25), (None, 0.0),
+             (0.0, 1.3 * w + 0.25)]
+    out, x = [], x0
+    for length, (centre, width) in zip(lengths, lanes):
+        out.append((x, x + length, centre, width))
+        x += length
+    return out
+
+
+def test_course_geometry_follows_iso_3888_1(default_run, tools):
+    sc = default_run.scenario
+    cones = np.array(sc.course()[0])
+    secs = sections(sc)
+    assert secs[-1][1] - secs[0][0] == pytest.approx(110.0)
+    assert cones[:, 0].min() == pytest.approx(secs[0][0])
+    assert cones[:, 0].max() == pytest.approx(secs[-1][1])
+    for x_start, x_end, centre, width in secs:
+        strict = (cones[:, 0] > x_start + 1e-9) & (cones[:, 0] < x_end - 1e-9)
+        if centre is None:
+            assert not strict.any()
+            continue
+        ys = cones[strict, 1]
+        left, right = ys[ys > centre], ys[ys < centre]
+        assert len(left) == len(right) >= 3
+        assert np.allclose(left, left[0]) and np.allclose(right, right[0])  # straight lines
+        assert left.min() - right.max() - 2 * tools.CONE_RADIUS_M == pytest.approx(width)
+        assert (left.min() + right.max()) / 2 == pytest.approx(centre)
+
+
+def test_log_is_finite(grid_run, tools):
+    tools.assert_log_finite(grid_run.episode)
+
+
+def test_car_in_each_lane_at_section_middles(grid_run):
+    """At the middle of each coned section the centre of mass is within that lane."""
+    log, m = grid_run.log, grid_run.metrics
+    margin = grid_run.params.body_half_width_m if m["passed"] else 0.0
+    for x_start, x_end, centre, width in sections(grid_run.scenario):
+        if centre is None:
+            continue
+        y = np.interp((x_start + x_end) / 2, log["x_m"], log["y_m"])
+        # A passed run has the whole body in the lane there, a failed one at least its centre.
+        assert abs(y - centre) < width / 2 - margin, (x_start, y, centre)
+
+
+def test_metrics_consistent(grid_run, tools):
+    m = grid_run.metrics
+    assert m["cones_hit"] == tools.count_cone_hits(grid_run)
+    completed = grid_run.log["x_m"].max() >= tools.course_end_x(grid_run.scenario)
+    assert m["passed"] == float(m["cones_hit"] == 0 and completed)
+    assert 0 <= m["max_lateral_deviation_m"] < 1.0
+
+
+def test_speed_held_through_the_course(grid_run):
+    """Constant speed: the 2 g curvature limit does not bind on this course at 60-80 km/h."""
+    log, sc = grid_run.log, grid_run.scenario
+    x0 = sc.cones.start_x_m
+    course = (log["x_m"] >= x0) & (log["x_m"] <= x0 + 110.0)
+    v = log["vx_mps"][course]
+    assert np.all(np.abs(v / sc.speed_mps - 1) < 0.05), (v.min(), v.max())
+
+
+def test_friction_limited(grid_run, tools):
+    assert tools.friction_utilisation(grid_run).max() <= 1.05
+    assert grid_run.metrics["peak_ay_mps2"] <= 1.05 * grid_run.scenario.road.mu * tools.G
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.8])
+def test_passes_at_60_kmh(tools, mu):
+    m = tools.run(NAME, speed_kmh=60.0, mu=mu).metrics
+    assert m["cones_hit"] == 0 and m["passed"] == 1.0
+    assert m["peak_abs_beta_rad"] < 0.1
+
+
+def test_harder_at_80_than_at_60(tools):
+    """More speed, more lateral acceleration and sideslip through the same course."""
+    m60 = tools.run(NAME, speed_kmh=60.0, mu=1.0).metrics
+    m80 = tools.run(NAME, speed_kmh=80.0, mu=1.0).metrics
+    assert m80["peak_ay_mps2"] > m60["peak_ay_mps2"]
+    assert m80["peak_abs_beta_rad"] > m60["peak_abs_beta_rad"]
+    assert m80["cones_hit"] >= m60["cones_hit"]

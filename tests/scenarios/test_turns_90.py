@@ -1,0 +1,106 @@
+"""turns-90: 90-degree turns of radii 60, 30, 120 and 30 m joined by straights.
+
+Grid: 80 km/h on mu 1.0 (default) and 0.8. Checked: the car follows the
+track (max lateral deviation < 1.5 m, the metric recomputed from the log);
+the driver's curvature limit v <= sqrt(ay_max_g g R) slows it in the tight
+turns and |ay| stays within ay_max_g g plus a margin; the speed recovers
+on the straights; all four turns are driven.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+NAME = "turns-90"
+GRID = [(80.0, 1.0), (80.0, 0.8)]
+G = 9.81
+
+
+@pytest.fixture(scope="module", params=GRID, ids=lambda p: f"{p[0]:g}kmh-mu{p[1]:g}")
+def grid_run(request, tools):
+    speed, mu = request.param
+    return tools.run(NAME, speed_kmh=speed, mu=mu)
+
+
+@pytest.fixture(scope="module")
+def along_track(grid_run, tools):
+    """(arc length, lateral offset) of the CoM along the centreline (= the reference lane)."""
+    log = grid_run.log
+    return tools.project(grid_run.scenario.centreline(), log["x_m"], log["y_m"])
+
+
+def turn_mask(scenario, s, radius_m):
+    """Ticks with the CoM on an arc of the given radius (centreline curvature)."""
+    line = scenario.centreline()
+    kappa = np.array([line.curvature_at(si) for si in s])
+    return np.abs(np.abs(kappa) - 1 / radius_m) < 0.1 / radius_m
+
+
+def test_track_layout(grid_run):
+    sc = grid_run.scenario
+    arcs = [seg for seg in sc.road.segments if seg.kind == "arc"]
+    assert sorted(abs(a.radius_m) for a in arcs) == [30.0, 30.0, 60.0, 120.0]
+    assert all(a.angle_deg == 90.0 for a in arcs)
+    line = sc.centreline()
+    assert line.psi[-1] - line.psi[0] == pytest.approx(0.0, abs=1e-6)  # + - - + quarter turns
+
+
+def test_log_is_finite(grid_run, tools):
+    tools.assert_log_finite(grid_run.episode)
+
+
+def test_follows_the_track(grid_run, along_track):
+    m = grid_run.metrics
+    _, lateral = along_track
+    assert m["max_lateral_deviation_m"] < 1.5
+    # The metric samples every 5th tick; every tick may only be a little worse.
+    assert m["max_lateral_deviation_m"] <= np.abs(lateral).max() + 1e-9
+    assert np.abs(lateral).max() < m["max_lateral_deviation_m"] + 0.1
+    assert np.abs(lateral).max() + grid_run.params.body_half_width_m < (
+        grid_run.scenario.road.lane_width_m / 2 + 0.5)
+
+
+def test_drives_all_four_turns(grid_run, along_track):
+    s, _ = along_track
+    line = grid_run.scenario.centreline()
+    last_turn_end = line.length_m - 300.0
+    assert s.max() > last_turn_end
+
+
+@pytest.mark.parametrize("radius_m", [30.0, 60.0])
+def test_speed_drops_in_tight_turns(grid_run, along_track, radius_m):
+    sc, log = grid_run.scenario, grid_run.log
+    s, _ = along_track
+    turn = turn_mask(sc, s, radius_m)
+    assert turn.sum() > 100
+    v = log["vx_mps"][turn]
+    limit = np.sqrt(sc.reference.ay_max_g * G * radius_m)
+    assert limit < sc.speed_mps
+    assert v.max() <= np.sqrt((sc.reference.ay_max_g + 0.05) * G * radius_m)
+    assert v.max() > 0.8 * limit  # slowed to the limit, not to a crawl
+
+
+def test_wide_turn_taken_at_cruising_speed(grid_run, along_track):
+    """The 120 m turn's limit (26.6 m/s) is above 80 km/h: no slowing there."""
+    sc, log = grid_run.scenario, grid_run.log
+    s, _ = along_track
+    v = log["vx_mps"][turn_mask(sc, s, 120.0)]
+    assert v.min() > 0.95 * sc.speed_mps
+
+
+def test_lateral_acceleration_within_the_drivers_limit(grid_run):
+    sc = grid_run.scenario
+    assert grid_run.metrics["peak_ay_mps2"] <= (sc.reference.ay_max_g + 0.05) * G
+    assert grid_run.metrics["peak_ay_mps2"] >= (sc.reference.ay_max_g - 0.15) * G
+
+
+def test_speed_recovers_on_the_straights(grid_run):
+    """Back to cruising speed after each slow turn (the PI speed hold overshoots a little)."""
+    sc, log = grid_run.scenario, grid_run.log
+    v = log["vx_mps"]
+    assert v[0] == pytest.approx(sc.speed_mps, rel=1e-3)
+    assert v.max() < 1.10 * sc.speed_mps
+    # The first 150 m straight is at speed until the driver brakes for the 60 m turn.
+    early = log["t_s"] < 3.0
+    assert np.all(np.abs(v[early] / sc.speed_mps - 1) < 0.01)
