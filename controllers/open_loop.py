@@ -86,11 +86,24 @@ class SteerProgramme:
         return 0.0
 
 
-def wheel_torques(force_n: float, params: VehicleParams) -> np.ndarray:
-    """Split a total longitudinal force demand into wheel torques (fl, fr, rl, rr), N m."""
-    share = params.drive_front_share if force_n >= 0 else params.brake_front_share
+def wheel_torques(force_n: float, params: VehicleParams, vx_mps: float = 0.0) -> np.ndarray:
+    """Split a longitudinal force demand into wheel torques (fl, fr, rl, rr), N m.
+
+    A force against the motion is braking (negative torque: friction brakes
+    oppose the motion either way, so a car sliding backwards is stopped by
+    its brakes, not by spinning its wheels forward); a force along a forward
+    motion is drive; a backward force on a car moving backwards is nothing
+    (no reverse gear).
+    """
+    moving_back = vx_mps < -0.3
+    if force_n >= 0 and not moving_back:
+        share, sign = params.drive_front_share, 1.0
+    elif force_n < 0 and not moving_back or force_n > 0 and moving_back:
+        share, sign = params.brake_front_share, -1.0
+    else:
+        return np.zeros(4)
     axle = np.where(FRONT, share, 1.0 - share)
-    torque = force_n * axle / 2 * params.wheel_radius_m
+    torque = sign * abs(force_n) * axle / 2 * params.wheel_radius_m
     return np.clip(torque, -params.wheel_torque_max_nm, params.wheel_torque_max_nm)
 
 
@@ -145,7 +158,7 @@ class OpenLoopDriver:
         """Return (steer_rad, torque_nm[4]) for this control tick."""
         self.speed.target_mps = self.speed_ref(t_s)
         force = self.speed.force_n(sensors["sensor_vx_mps"], dt_s)
-        torque = wheel_torques(force, self.params)
+        torque = wheel_torques(force, self.params, sensors["sensor_vx_mps"])
         if sensors["gnss_x_m"] >= self.coast_from_x_m:
             torque = np.zeros(4)
         if self.torque_excitation is not None:

@@ -78,7 +78,7 @@ class PathFollower:
         v = sensors["sensor_vx_mps"]
         steer = self.steer_rad(sensors["gnss_x_m"], sensors["gnss_y_m"], sensors["ins_yaw_rad"], v)
         self.speed.target_mps = self.target_speed_mps(t_s, self.s_m, v)
-        torque = wheel_torques(self.speed.force_n(v, dt_s), self.params)
+        torque = wheel_torques(self.speed.force_n(v, dt_s), self.params, v)
         if sensors["gnss_x_m"] >= self.coast_from_x_m:  # throttle released
             torque = np.zeros(4)
         return steer, torque

@@ -124,6 +124,8 @@ class CarPhysics:
             d.joint(f"{w}_spin").qvel[0] = speed_mps / self.radius_m
         self.tyre_state[:] = 0.0
         self.airborne_steps[:] = 0
+        # Brakes live in the model (frictionloss): release the last episode's.
+        self._frictionloss[self._spin_dofs] = 0.0
         mujoco.mj_forward(m, d)
         _read_contacts(self._contact, self._surface_mu, self.tyre_state, self.airborne_steps)
         # One step with no commands makes every derived array describe t = 0.

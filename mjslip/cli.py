@@ -1,8 +1,12 @@
 """The ``mjslip`` command line (contract in DESIGN.md).
 
 Exit status: 0 success; 1 a physics check failed; 2 bad input (one line on
-stderr naming the file, key and value); 3 the simulation diverged (one line
-naming time and quantity; nothing written).
+stderr naming the file, key and value), or ``view`` without a display; 3 the
+simulation diverged (one line naming time and quantity; nothing written).
+
+``render`` and ``run --video`` set ``MUJOCO_GL=egl`` when it is unset, before
+anything imports mujoco (the commands import lazily), so they render
+headless; ``view`` needs a display (DISPLAY or WAYLAND_DISPLAY).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ def _print_json(obj) -> None:
 
 
 def cmd_run(args) -> int:
+    if args.video:
+        _headless_gl()
     from mjslip import run, scenario, logs
     sc = scenario.load(args.scenario, args.speed, args.mu, args.set)
     if sc.sim.noise != "default" and args.noise is None:
@@ -39,9 +45,12 @@ def cmd_run(args) -> int:
         sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, noise=noise))
     out_dir = Path(args.out) if args.out else run.default_out_dir(sc, args.seed)
     logs.check_out_dir(out_dir)
-    episode, car = run.simulate(sc, args.seed, args.controller)
-    info = run.summary(sc, episode, car, args.seed, args.controller)
-    run.write_run(out_dir, sc, episode, info, with_plots=not args.no_plots)
+    if not args.video:
+        episode, car = run.simulate(sc, args.seed, args.controller)
+        info = run.summary(sc, episode, car, args.seed, args.controller)
+        run.write_run(out_dir, sc, episode, info, with_plots=not args.no_plots)
+    else:
+        info = _run_with_video(args, sc, out_dir)
     info["out_dir"] = str(out_dir)
     if args.json:
         _print_json(info)
@@ -50,8 +59,94 @@ def cmd_run(args) -> int:
         print(f"{sc.name}: {info['sim_time_s']:.1f} s simulated in {info['wall_time_s']:.2f} s "
               f"({info['real_time_factor']:.0f}x real time); peak ay "
               f"{m['peak_ay_mps2'] / 9.81:.2f} g, peak |beta| {m['peak_abs_beta_rad']:.4f} rad")
-        print(f"wrote {out_dir}/log.parquet, summary.json, overview.png, wheels.png, track.png")
+        written = ["log.parquet", "summary.json"]
+        if not args.no_plots:
+            written += ["overview.png", "wheels.png", "track.png"]
+        if args.video:
+            written.append("video.mp4")
+        print(f"wrote {out_dir}/" + ", ".join(written))
     return 0
+
+
+def _headless_gl() -> None:
+    """Render with EGL when no GL backend is chosen (before mujoco is imported)."""
+    import os
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def _run_with_video(args, sc, out_dir: Path) -> dict:
+    """The run with its video: everything written in the run directory's atomic temp dir."""
+    import os
+    import shutil
+    import tempfile
+    from mjslip import logs, render, run
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.video.", dir=out_dir.parent))
+    try:
+        video = scratch / "video.mp4"
+        episode, car, _ = render.simulate(sc, args.seed, args.controller, video, args.camera,
+                                          args.fps, args.width, args.height)
+        info = run.summary(sc, episode, car, args.seed, args.controller)
+
+        def write(tmp: Path) -> None:
+            inner = run.write_run(tmp / "run", sc, episode, info, with_plots=not args.no_plots)
+            for f in inner.iterdir():
+                os.replace(f, tmp / f.name)
+            inner.rmdir()
+            os.replace(video, tmp / "video.mp4")
+
+        logs.write_run_dir(out_dir, write)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return info
+
+
+def cmd_render(args) -> int:
+    _headless_gl()
+    from mjslip import render, scenario
+    sc = scenario.load(args.scenario, args.speed, args.mu, args.set)
+    out = Path(args.out)
+    if out.suffix.lower() != ".mp4":
+        raise UserError(f"--out {args.out}: expected a .mp4 file")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp.mp4")
+    try:
+        episode, _, rec = render.simulate(sc, args.seed, args.controller, tmp, args.camera,
+                                          args.fps, args.width, args.height)
+        tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    print(f"wrote {out}: {rec.frames} frames at {rec.fps:g} fps, {args.width}x{args.height} "
+          f"{args.camera} camera + beta panel ({episode.sim_time_s:.1f} s simulated)")
+    return 0
+
+
+def cmd_view(args) -> int:
+    import os
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UserError("view: no display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+                        "use `mjslip render SCENARIO --out FILE.mp4` for a headless video")
+    from dm_control import viewer
+    from mjslip import env as env_mod, scenario
+    sc = scenario.load(args.scenario, args.speed, args.mu, args.set)
+    environment = env_mod.build(sc, seed=args.seed)
+    policy = env_mod.driver_policy(environment, args.controller, args.seed)
+    try:
+        viewer.launch(environment, policy=policy)
+    except RuntimeError as exc:
+        if "window" not in str(exc).lower():
+            raise
+        display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        raise UserError(f"view: cannot open a window on display {display!r} ({exc})") from None
+    return 0
+
+
+def _video_args(p) -> None:
+    p.add_argument("--camera", choices=("chase", "top"), default="chase")
+    p.add_argument("--fps", type=float, default=30.0,
+                   help="frames per second (rounded to a whole number of control ticks)")
+    p.add_argument("--width", type=int, default=640, help="camera image width, px (x16)")
+    p.add_argument("--height", type=int, default=480, help="image height, px (x16)")
 
 
 def cmd_car(args) -> int:
@@ -125,7 +220,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="run directory (new or empty); default runs/NAME-seedN-TIME")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--video", action="store_true",
+                   help="also write video.mp4 (headless, see `mjslip render`)")
+    _video_args(p)
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("render", help="headless video of a scenario (MUJOCO_GL=egl)")
+    p.add_argument("scenario", help="registered name or path of a TOML file")
+    p.add_argument("--out", required=True, help="the .mp4 file to write")
+    p.add_argument("--speed", type=float, help="entry/target speed, km/h")
+    p.add_argument("--mu", type=float, help="road friction coefficient")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--controller", default="driver")
+    p.add_argument("--seed", type=int, default=0)
+    _video_args(p)
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("view", help="dm_control viewer with the controller as policy "
+                                    "(needs a display)")
+    p.add_argument("scenario", help="registered name or path of a TOML file")
+    p.add_argument("--controller", default="driver")
+    p.add_argument("--speed", type=float, help="entry/target speed, km/h")
+    p.add_argument("--mu", type=float, help="road friction coefficient")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_view)
 
     from mjslip import sweep as _sweep  # light: imports the heavy parts when it runs
     _sweep.add_parser(sub)

@@ -16,7 +16,10 @@ parameters here:
 - Slalom: cones on y = 0 every ``spacing_m``; the path passes each cone
   ``weave_m`` to its side, alternating (first cone on the left).
 
-w is the vehicle width. Cones are 0.15 m in radius (for hits).
+w is the vehicle width. Cones are 0.15 m in radius (for hits). The path runs
+along each lane section's centre line (knots at both ends, flat there);
+putting it nearer the lane edges to cut the transitions was tried and hit
+more cones (the driver's tracking error then reaches the cones).
 """
 
 from __future__ import annotations

@@ -98,7 +98,7 @@ def collisions(log, scenario, params) -> dict[str, float]:
     from mjslip.traffic import Traffic, boxes_overlap
     traffic = Traffic(scenario)
     if not len(traffic):
-        return {"collisions": 0.0, "min_gap_m": np.inf}
+        return {"collisions": 0.0, "min_centre_distance_m": np.inf}
     ego = np.stack([log["x_m"], log["y_m"], log["yaw_rad"]], -1)
     poses = traffic.poses(log["t_s"])
     hits, gap = 0, np.inf

@@ -175,13 +175,17 @@ class Path:
 
     def self_intersects(self, spacing_m: float = 2.0) -> bool:
         """Whether the curve crosses itself (segments not adjacent)."""
+        return self.first_crossing(spacing_m) is not None
+
+    def first_crossing(self, spacing_m: float = 2.0) -> tuple[float, float] | None:
+        """Arc lengths (s_a, s_b) of the first self-crossing found, or None."""
         idx = np.unique(np.append(np.searchsorted(self.s, np.arange(0, self.length_m, spacing_m)),
                                   len(self.s) - 1))
         p = np.stack([self.x[idx], self.y[idx]], axis=1)
         a, b = p[:-1], p[1:]
         n = len(a)
         if n < 3:
-            return False
+            return None
         d = b - a
         # Segment i against segment j: solve a_i + t d_i = a_j + u d_j.
         cross = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
@@ -194,4 +198,7 @@ class Path:
         far = gap > 1
         if self.closed:  # the last segment joins the first
             far &= gap < n - 1
-        return bool(np.any(hit & far))
+        i, j = np.nonzero(hit & far)
+        if not len(i):
+            return None
+        return float(self.s[idx[i[0]]]), float(self.s[idx[j[0]]])

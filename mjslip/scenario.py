@@ -104,7 +104,8 @@ class Reference:
     waypoints: tuple = field((), "[[x, y], ...] with increasing x, joined by cosine blends")
     speed_phases: tuple = field((), "[[t_s, speed_kmh], ...] piecewise-linear speed; "
                                     "empty = speed_kmh throughout")
-    ay_max_g: float = field(0.6, "curvature speed limit of the driver, g", 0.05, 2.0)
+    ay_max_g: float = field(0.6, "curvature speed limit of the driver, g (a large value: "
+                                 "none, as a fixed-speed test protocol wants)", 0.05, 100.0)
     coast_from_x_m: float = field(1e9, "no drive or brake torque once x passes this (throttle "
                                        "released), m", -1e9, 1e9, False)
     torque_rms_nm: float = field(0.0, "random per-wheel torque added to the driver's (RMS, "
@@ -312,6 +313,8 @@ def _car(value, where):
         if key not in CAR_OVERRIDES:
             raise UserError(f"{where}: unknown car parameter 'car.{key}'; allowed: "
                             + ", ".join(f"car.{k}" for k in sorted(CAR_OVERRIDES)))
+        if isinstance(number, bool) or not isinstance(number, (int, float)):
+            raise UserError(f"{where}: car.{key}={number!r} must be a number")
         o = CAR_OVERRIDES[key]
         check_range(f"car.{key}", number, o.low, o.high, o.low_open, where)
     return dict(value)
@@ -329,13 +332,19 @@ def _check(scenario: Scenario, where: str) -> None:
                         f"sim.physics_rate_hz={sim.physics_rate_hz:g} (a whole number of "
                         "physics steps per control tick)")
     road = scenario.road
+    if not road.segments:
+        raise UserError(f"{where}: road.segments=[]: allowed: at least one segment")
     for i, seg in enumerate(road.segments):
-        bad = ((seg.kind == "arc" and (seg.radius_m == 0 or (seg.length_m == 0
-                                                              and seg.angle_deg == 0)))
-               or (seg.kind != "arc" and seg.length_m == 0 and len(road.segments) > 1))
+        open_straight = seg.kind == "straight" and len(road.segments) == 1
+        if seg.kind == "arc":
+            bad = seg.radius_m == 0 or (seg.length_m == 0 and seg.angle_deg == 0)
+        else:
+            bad = seg.length_m == 0 and not open_straight
         if bad:
-            raise UserError(f"{where}: road.segments[{i}] ({seg.kind}) has no length; an arc "
-                            "needs radius_m and angle_deg or length_m, others length_m")
+            raise UserError(f"{where}: road.segments[{i}] ({seg.kind}, length_m={seg.length_m:g}, "
+                            f"radius_m={seg.radius_m:g}, angle_deg={seg.angle_deg:g}) has no "
+                            "length; allowed: an arc with radius_m != 0 and angle_deg or "
+                            "length_m > 0, other kinds length_m > 0 (0 only for a lone straight)")
     lanes = [("reference.lane", scenario.reference.lane)] + [
         (f"traffic[{i}].lane", v.lane) for i, v in enumerate(scenario.traffic)]
     for key, lane in lanes:
@@ -350,11 +359,15 @@ def _check(scenario: Scenario, where: str) -> None:
                             "from its start; allowed: segments that close the loop")
     for i, p in enumerate(road.patches):
         if not (p.x_max > p.x_min and p.y_max > p.y_min):
-            raise UserError(f"{where}: road.patches[{i}] is empty: need x_max > x_min and "
-                            "y_max > y_min")
-    if scenario.centreline().self_intersects():
-        raise UserError(f"{where}: road.segments: the centreline intersects itself; allowed: "
-                        "a road that does not cross itself")
+            raise UserError(f"{where}: road.patches[{i}] (x_min={p.x_min:g}, x_max={p.x_max:g}, "
+                            f"y_min={p.y_min:g}, y_max={p.y_max:g}) is empty; allowed: x_max > "
+                            "x_min and y_max > y_min")
+    crossing = scenario.centreline().first_crossing()
+    if crossing is not None:
+        raise UserError(f"{where}: road.segments: the centreline crosses itself at "
+                        f"s={crossing[0]:.0f} m and s={crossing[1]:.0f} m (total heading change "
+                        f"{np.degrees(scenario.centreline().psi[-1]):.0f} deg); allowed: a road "
+                        "that does not cross itself (road.closed=true for a circuit)")
     for name, pairs in (("reference.waypoints", scenario.reference.waypoints),
                         ("reference.speed_phases", scenario.reference.speed_phases)):
         xs = [p[0] for p in pairs]

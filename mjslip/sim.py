@@ -15,6 +15,10 @@ Tick k (control period T = 1 / control_rate_hz, n = physics steps per tick):
 A diverging run raises ``SimulationDiverged`` naming the time and the
 quantity; nothing is written for it.
 
+``Ticker`` holds these steps for one episode; ``Simulation.run`` drives it
+with a controller, ``mjslip.env`` with a dm_control agent's actions, so
+both are this one loop.
+
 Speed: the observation, the log row, the actuators, the physics and a
 first divergence test are compiled (numba) calls on views bound once per
 run, so the Python per tick is little more than the controller's; the
@@ -32,7 +36,7 @@ from mjslip.car import CarPhysics
 from mjslip.errors import SimulationDiverged
 from mjslip.native import njit
 from mjslip.params import WHEELS
-from mjslip.sensors import SENSOR_COLUMNS, Sensors, noise_model
+from mjslip.sensors import SENSOR_COLUMNS, NoiseModel, Sensors, noise_model
 from mjslip.steering import ackermann_rad
 from mjslip import truth
 
@@ -162,7 +166,7 @@ def _finish_row(table, k, readings, beta_hat, steer_cmd, torque_cmd, steer_max, 
 
 @njit
 def _suspect(qpos, qvel, warning_counts, airborne_steps, timestep, spin):
-    """True if any divergence check might fail (``Simulation._check`` decides)."""
+    """True if any divergence check might fail (``check`` decides)."""
     if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
         return True
     if (warning_counts > 0).any():
@@ -170,6 +174,68 @@ def _suspect(qpos, qvel, warning_counts, airborne_steps, timestep, spin):
     if (airborne_steps * timestep > AIRBORNE_LIMIT_S).any():
         return True
     return (np.abs(spin) > 1000.0).any()
+
+
+class Ticker:
+    """The ticks of one episode in the order of the module doc, for any driver of the loop.
+
+    ``Simulation.run`` calls it with a controller; ``mjslip.env`` calls the
+    same methods from a dm_control task, so both run one loop. Per tick k:
+    ``observe(k)`` (steps 1-2: truth into ``table[k]``, returns the noisy
+    readings), ``finish(k, ...)`` (clip and log the commands, step 5),
+    ``advance(steer, torque)`` (steps 4 and 6: actuators, physics, checks;
+    raises ``SimulationDiverged``). The car must already be reset.
+    """
+
+    def __init__(self, car: CarPhysics, control_dt_s: float, substeps: int, noise: NoiseModel,
+                 rng: np.random.Generator, ticks: int, table: np.ndarray | None = None):
+        self.car = car
+        self.control_dt_s = control_dt_s
+        self.substeps = substeps
+        # The generator is this run's own, so the noise can be drawn in blocks.
+        self.sensors = Sensors(noise, rng, prefetch_ticks=min(ticks, 1024))
+        self.table = np.empty((ticks, len(COLUMNS))) if table is None else table
+        self.exact = np.empty(_N_SENSOR)
+        # Everything the tick reads, bound once: the per-tick Python is the
+        # controller's; the rest is a few compiled calls.
+        self._observe_args = _observe_args(car)
+        d = car.data
+        self._data = d
+        self._check_args = (d.qpos, d.qvel, d.warning.number, car.airborne_steps,
+                            car.timestep_s, car.wheel_spin_radps())
+        p = car.params
+        self._limits = (p.steer_max_rad, p.wheel_torque_max_nm)
+        self._geometry = (p.wheelbase_m, p.track_m)
+
+    def observe(self, k: int) -> np.ndarray:
+        """Truth of the current snapshot into table[k]; returns the noisy sensor readings."""
+        _observe_into(self.table, k, self._data.time - self.car.timestep_s, self.exact,
+                      *self._observe_args)
+        return self.sensors.read(self.exact)
+
+    def finish(self, k: int, readings: np.ndarray, beta_hat: float, steer_cmd: float,
+               torque_cmd: np.ndarray) -> tuple[float, np.ndarray]:
+        """Clip the commands to the car's limits and log row k; returns them clipped."""
+        return _finish_row(self.table, k, readings, beta_hat, steer_cmd, torque_cmd,
+                           *self._limits)
+
+    def advance(self, steer_rad: float, torque_nm: np.ndarray) -> None:
+        """Actuators, one control period of physics steps, then the divergence checks."""
+        self.actuate(steer_rad, torque_nm)
+        self.car.step(self.substeps)
+        self.check()
+
+    def actuate(self, steer_rad: float, torque_nm: np.ndarray) -> None:
+        """Step 4: Ackermann road-wheel targets over one control period, torques, drag."""
+        # numpy's geometry, not a compiled copy: its tan/arctan differ from
+        # libm's in the last bit, and the steering feeds the dynamics.
+        self.car.command(ackermann_rad(steer_rad, *self._geometry), torque_nm,
+                         self.control_dt_s)
+
+    def check(self) -> None:
+        """The divergence checks after the physics (compiled pre-test, full test if flagged)."""
+        if _suspect(*self._check_args):
+            check(self.car)
 
 
 class Simulation:
@@ -183,62 +249,59 @@ class Simulation:
         self.control_dt_s = 1.0 / control_rate_hz
         self.substeps = int(round(self.control_dt_s / car.timestep_s))
 
+    def ticker(self, ticks: int) -> Ticker:
+        """A ``Ticker`` for this simulation's car, noise and seed (the car already reset)."""
+        return Ticker(self.car, self.control_dt_s, self.substeps, self.noise,
+                      np.random.default_rng(self.seed), ticks)
+
     def run(self, controller, duration_s: float, speed_mps: float, estimator=None,
-            start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Episode:
-        """Drive for duration_s from start_pose (x, y, yaw), rolling at speed_mps."""
-        car, params = self.car, self.car.params
+            start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+            on_tick=None) -> Episode:
+        """Drive for duration_s from start_pose (x, y, yaw), rolling at speed_mps.
+
+        ``on_tick(k, car, table)``, if given, is called once row k is complete
+        (before the tick's physics), e.g. to draw a video frame; it must not
+        change the simulation.
+        """
+        car = self.car
         ticks = int(round(duration_s / self.control_dt_s)) + 1
-        # The generator is this run's own, so the noise can be drawn in blocks.
-        sensors = Sensors(self.noise, np.random.default_rng(self.seed),
-                          prefetch_ticks=min(ticks, 1024))
         car.reset(speed_mps, *start_pose)
-        table = np.empty((ticks, len(COLUMNS)))
-        # Everything the tick reads, bound once: the per-tick Python is the
-        # controller's; the rest is a few compiled calls.
-        d, dt, control_dt, substeps = car.data, car.timestep_s, self.control_dt_s, self.substeps
-        observe_args = _observe_args(car)
-        exact = np.empty(_N_SENSOR)
-        check_args = (d.qpos, d.qvel, d.warning.number, car.airborne_steps, dt,
-                      car.wheel_spin_radps())
+        tick = self.ticker(ticks)
+        table, control_dt = tick.table, self.control_dt_s
+        observe, finish, advance = tick.observe, tick.finish, tick.advance
         start = time.perf_counter()
         for k in range(ticks):
-            _observe_into(table, k, d.time - dt, exact, *observe_args)
-            readings = sensors.read(exact)
+            readings = observe(k)
             values = dict(zip(SENSOR_COLUMNS, readings))
             beta_hat = estimator.estimate(values) if estimator is not None else np.nan
             steer_cmd, torque_cmd = controller.act(k * control_dt, values, control_dt)
-            steer_cmd, torque_cmd = _finish_row(table, k, readings, float(beta_hat),
-                                                float(steer_cmd),
-                                                np.asarray(torque_cmd, dtype=np.float64),
-                                                params.steer_max_rad, params.wheel_torque_max_nm)
+            steer_cmd, torque_cmd = finish(k, readings, float(beta_hat), float(steer_cmd),
+                                           np.asarray(torque_cmd, dtype=np.float64))
+            if on_tick is not None:
+                on_tick(k, car, table)
             if k == ticks - 1:
                 break
-            # numpy's geometry, not a compiled copy: its tan/arctan differ from
-            # libm's in the last bit, and the steering feeds the dynamics.
-            car.command(ackermann_rad(steer_cmd, params.wheelbase_m, params.track_m),
-                        torque_cmd, control_dt)
-            car.step(substeps)
-            if _suspect(*check_args):
-                self._check(car)
+            advance(steer_cmd, torque_cmd)
         return Episode(COLUMNS, table, time.perf_counter() - start)
 
-    def _check(self, car: CarPhysics) -> None:
-        t = car.data.time
-        d = car.data
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            bad = "qpos" if not np.isfinite(d.qpos).all() else "qvel"
-            raise SimulationDiverged(f"t={t:.3f} s: {bad} is not finite")
-        warnings = car.warnings()
-        if warnings:
-            raise SimulationDiverged(f"t={t:.3f} s: MuJoCo warning "
-                                     + ", ".join(f"{k} (x{v})" for k, v in warnings.items()))
-        airborne_s = car.airborne_steps * car.timestep_s
-        if airborne_s.max() > AIRBORNE_LIMIT_S:
-            w = WHEELS[int(np.argmax(airborne_s))]
-            pos = car.position_m()
-            raise SimulationDiverged(
-                f"t={t:.3f} s: wheel {w} left the road (no road contact for "
-                f"{airborne_s.max():.2f} s, car at x={pos[0]:.1f} m, y={pos[1]:.1f} m)")
-        speed = np.abs(car.wheel_spin_radps()).max()
-        if speed > 1000.0:
-            raise SimulationDiverged(f"t={t:.3f} s: wheel spin {speed:.0f} rad/s exceeds 1000")
+def check(car: CarPhysics) -> None:
+    """The divergence checks: raise ``SimulationDiverged`` naming the time and quantity."""
+    t = car.data.time
+    d = car.data
+    if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        bad = "qpos" if not np.isfinite(d.qpos).all() else "qvel"
+        raise SimulationDiverged(f"t={t:.3f} s: {bad} is not finite")
+    warnings = car.warnings()
+    if warnings:
+        raise SimulationDiverged(f"t={t:.3f} s: MuJoCo warning "
+                                 + ", ".join(f"{k} (x{v})" for k, v in warnings.items()))
+    airborne_s = car.airborne_steps * car.timestep_s
+    if airborne_s.max() > AIRBORNE_LIMIT_S:
+        w = WHEELS[int(np.argmax(airborne_s))]
+        pos = car.position_m()
+        raise SimulationDiverged(
+            f"t={t:.3f} s: wheel {w} left the road (no road contact for "
+            f"{airborne_s.max():.2f} s, car at x={pos[0]:.1f} m, y={pos[1]:.1f} m)")
+    speed = np.abs(car.wheel_spin_radps()).max()
+    if speed > 1000.0:
+        raise SimulationDiverged(f"t={t:.3f} s: wheel spin {speed:.0f} rad/s exceeds 1000")

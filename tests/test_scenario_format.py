@@ -77,7 +77,7 @@ CASES = [
     pytest.param('[road]\nclosed = 1\n', ["road.closed=1", "true or false"], id="number-for-bool"),
     pytest.param('road = 3\n', ["road", "must be a table", "3"], id="number-for-table"),
     pytest.param('car = 3\n', ["car must be a table", "3"], id="number-for-car-table"),
-    pytest.param('[car]\nmass_kg = "heavy"\n', ["car.mass_kg='heavy'", "not a number"],
+    pytest.param('[car]\nmass_kg = "heavy"\n', ["car.mass_kg='heavy'", "must be a number"],
                  id="string-for-car-number"),
     pytest.param('[reference]\nwaypoints = [[0, 0], [1, 2, 3]]\n',
                  ["reference.waypoints=", "[1, 2, 3]", "[number, number] pairs"],
@@ -158,11 +158,11 @@ CASES = [
     pytest.param('[road]\nlanes = 2\n[[traffic]]\nlane = 2\n',
                  ["traffic[0].lane=2", "2 lane(s)", "allowed: 0..1"], id="traffic-lane"),
     pytest.param('[road]\nsegments = [{kind = "arc", radius_m = 50.0, angle_deg = 400.0}]\n',
-                 ["road.segments", "intersects itself", "allowed"], id="self-intersecting-arc"),
+                 ["road.segments", "crosses itself", "allowed"], id="self-intersecting-arc"),
     pytest.param('[road]\nsegments = [{kind = "straight", length_m = 100.0}, '
                  '{kind = "arc", radius_m = 20.0, angle_deg = 270.0}, '
                  '{kind = "straight", length_m = 100.0}]\n',
-                 ["road.segments", "intersects itself", "allowed"], id="self-intersecting-loop"),
+                 ["road.segments", "crosses itself", "allowed"], id="self-intersecting-loop"),
     pytest.param('[road]\nclosed = true\nsegments = [{kind = "straight", length_m = 100.0}]\n',
                  ["road.closed=true", "100.0 m", "allowed"], id="closed-open-road"),
     pytest.param('[reference]\nwaypoints = [[0, 0], [10, 1], [5, 0]]\n',
@@ -232,31 +232,17 @@ def test_a_valid_closed_loop_and_a_full_open_circle_load(tmp_path):
 
 # --- known defects (strict xfails) -----------------------------------------------------------
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason=(
-    "BUG (mjslip.scenario/_check -> Path.from_segments): road.segments = [] is accepted by "
-    "_build and crashes in Scenario.centreline() with 'ValueError: need at least one array to "
-    "concatenate' (a traceback from `mjslip run`), instead of a UserError naming "
-    "road.segments"))
 def test_empty_segment_list_is_a_user_error(tmp_path):
     path = write(tmp_path, '[road]\nsegments = []\n')
     assert_names(load_error(path), str(path), "road.segments")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (mjslip.scenario._check): a single clothoid (or any non-arc segment) of length 0 is "
-    "accepted - the exemption meant for 'a straight of length 0 is as long as the run needs' "
-    "is applied to every non-arc kind - and gives a centreline 0 m long"))
 def test_single_zero_length_clothoid_is_rejected(tmp_path):
     path = write(tmp_path, '[road]\nsegments = [{kind = "clothoid", curvature_start = 0.0, '
                            'curvature_end = 0.01}]\n')
     assert_names(load_error(path), str(path), "road.segments[0]", "length")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (mjslip.scenario._car via params.check_range): [car] values are converted with "
-    "float(), so a boolean (drive_front_share = true -> 1.0, an all-front-drive car) or a "
-    "numeric string (mass_kg = \"1500\") loads silently, while every other number in the "
-    "format rejects bool and str"))
 @pytest.mark.parametrize("line", ["drive_front_share = true", 'mass_kg = "1500"'])
 def test_car_values_must_be_numbers(tmp_path, line):
     path = write(tmp_path, f"[car]\n{line}\n")
@@ -264,11 +250,6 @@ def test_car_values_must_be_numbers(tmp_path, line):
     assert_names(load_error(path), str(path), f"car.{key}", "number")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (message): the geometric checks name the key but not the value at fault: "
-    "'road.segments: the centreline intersects itself' does not say which segment or angle, "
-    "'road.segments[0] (arc) has no length' does not give radius_m / angle_deg, "
-    "'road.patches[0] is empty' does not give its bounds"))
 @pytest.mark.parametrize("text, value", [
     ('[road]\nsegments = [{kind = "arc", radius_m = 50.0, angle_deg = 400.0}]\n', "400"),
     ('[road]\nsegments = [{kind = "arc", radius_m = 50.0}]\n', "radius_m=50"),

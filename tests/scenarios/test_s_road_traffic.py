@@ -122,10 +122,6 @@ def test_max_lateral_deviation_includes_the_lane_changes(default_run):
     assert sc.road.lane_width_m - 0.5 < dev < sc.road.lane_width_m + 0.5
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (mjslip.metrics.collisions): without traffic it returns {'collisions', 'min_gap_m'} "
-    "but with traffic {'collisions', 'min_centre_distance_m'}: the same metric has different "
-    "keys depending on the scenario (two columns for one quantity across a sweep)"))
 def test_collisions_metric_keys_do_not_depend_on_traffic(default_run):
     log, sc, p = default_run.log, default_run.scenario, default_run.params
     with_traffic = metrics_mod.collisions(log, sc, p)

@@ -122,12 +122,6 @@ def test_holds_the_lane(default_run):
     assert np.abs(log["y_m"]).max() + default_run.params.body_half_width_m < sc.road.lane_width_m / 2
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (controllers.open_loop.SpeedHold / wheel_torques): asked for 0 km/h while the car "
-    "slides backwards after its spin (vx < 0), the speed hold demands a positive force and "
-    "wheel_torques turns it into full DRIVE torque (+1500 N m at t = 3.0 s, vx = -12.4 m/s), "
-    "spinning the wheels up to ~130 rad/s (slip ratio ~80) instead of braking; the brakes "
-    "(dry friction on the spin joint) would give the same forward force without wheel spin"))
 def test_no_drive_torque_while_braking_to_a_stop(default_run):
     log = default_run.log
     stopping = log["t_s"] >= brake_start(default_run)
