@@ -126,9 +126,10 @@ def test_course_entered_at_the_scenario_speed(default_run):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "BUG (scenario/course): ISO 3888-2 is never passed, even at 50 km/h on mu 1 (3-5 cones "
-    "hit at 30-80 km/h): the path reaches the offset lane's centre exactly at its first cone "
-    "and the car is 0.4-0.6 m short of it there (driver lag), over the lane's right-hand cones"))
+    "LIMITATION (mjslip.courses): the ISO 3888-2 reference path joins lane-section centres with "
+    "cosine blends flat at each section end, so the whole offset happens in the 13.5 m gap: "
+    "peak curvature ~0.09 1/m, ~1.8 g at 50 km/h; a driver uses the lanes' length and width. "
+    "The course is never passed (3-5 cones at 30-80 km/h) until the path is optimised"))
 def test_passes_at_50_kmh(tools):
     m = tools.run(NAME, speed_kmh=50.0, mu=1.0).metrics
     assert m["cones_hit"] == 0 and m["passed"] == 1.0

@@ -9,8 +9,7 @@ ISO 8855); the low-mu wheels lock at once and the high-mu front does not;
 the car decelerates, bounded by the mean friction.
 
 Without ABS the rear wheels lock too and the car spins (|beta| reaches
-~pi, honest physics); the scenario's description says "the path follower
-holds the lane", which a strict xfail below records as a defect.
+~pi, honest physics), as the scenario's description now says.
 """
 
 from __future__ import annotations
@@ -110,16 +109,6 @@ def test_decelerates(grid_run):
     t0 = brake_start(grid_run)
     assert speed[t >= t0 + 0.9][0] < 0.85 * sc.speed_mps
     assert speed[-1] < 0.1 * sc.speed_mps
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (scenario): the description says 'the path follower holds the lane', but with no ABS "
-    "the right wheels lock at once, then the rear left, and the car spins (peak |beta| ~3.1 "
-    "rad, |y| up to ~2.5 m in a 4 m lane) at 80 km/h"))
-def test_holds_the_lane(default_run):
-    log, sc = default_run.log, default_run.scenario
-    assert np.abs(log["beta_rad"]).max() < 0.3
-    assert np.abs(log["y_m"]).max() + default_run.params.body_half_width_m < sc.road.lane_width_m / 2
 
 
 def test_no_drive_torque_while_braking_to_a_stop(default_run):
