@@ -40,6 +40,7 @@ import numpy as np
 from mujoco import rollout
 
 from mjslip import run as run_mod
+from mjslip.errors import UserError
 from mjslip import scenario as scenario_mod
 from mjslip.car import CarPhysics
 from mjslip.sim import Simulation
@@ -105,7 +106,7 @@ def sweep_throughput(workers: int = 2) -> dict:
 def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
     """Benchmark report (see the module doc); medians over ``repeats`` runs."""
     if repeats < 1:
-        raise ValueError("repeats must be >= 1")
+        raise UserError(f"--repeats {repeats}: allowed: 1 or more")
     sc = scenario_mod.load(SCENARIO, sets=[f"duration_s={DURATION_S:g}"])
     world = build_world(sc.surfaces(), sc.car, sc.sim.physics_rate_hz, where=sc.source)
     car = CarPhysics(world)

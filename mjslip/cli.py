@@ -23,7 +23,19 @@ EXIT_CHECK_FAILED, EXIT_USER_ERROR, EXIT_DIVERGED = 1, 2, 3
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse's own errors: one line, status 2
-        raise UserError(f"{self.prog}: {message}")  # noqa: B904
+        where = "" if self.prog == "mjslip" else f"{self.prog}: "
+        raise UserError(f"{where}{message}")
+
+
+def _seed(text: str) -> int:
+    """--seed: an integer >= 0 (numpy's generators take no negative seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is negative; allowed: integers >= 0")
+    return value
 
 
 def _print_json(obj) -> None:
@@ -215,7 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario field (dotted key), e.g. steer.kind=step")
     p.add_argument("--controller", default="driver")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.add_argument("--noise", choices=("default", "none"))
     p.add_argument("--out", help="run directory (new or empty); default runs/NAME-seedN-TIME")
     p.add_argument("--no-plots", action="store_true")
@@ -232,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu", type=float, help="road friction coefficient")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--controller", default="driver")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     _video_args(p)
     p.set_defaults(func=cmd_render)
 
@@ -243,7 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, help="entry/target speed, km/h")
     p.add_argument("--mu", type=float, help="road friction coefficient")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0)
     p.set_defaults(func=cmd_view)
 
     from mjslip import sweep as _sweep  # light: imports the heavy parts when it runs
