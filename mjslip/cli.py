@@ -38,6 +38,14 @@ def _seed(text: str) -> int:
     return value
 
 
+def _make_parent(path: Path, flag: str) -> None:
+    """Create path's parent directory, or fail with one line naming it."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{flag} {path}: cannot create {path.parent}: {exc.strerror}") from None
+
+
 def _print_json(obj) -> None:
     from mjslip.logs import _jsonable
     print(json.dumps(obj, indent=2, default=_jsonable))
@@ -92,7 +100,7 @@ def _run_with_video(args, sc, out_dir: Path) -> dict:
     import shutil
     import tempfile
     from mjslip import logs, render, run
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    _make_parent(out_dir, "--out")
     scratch = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.video.", dir=out_dir.parent))
     try:
         video = scratch / "video.mp4"
@@ -120,7 +128,9 @@ def cmd_render(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".mp4":
         raise UserError(f"--out {args.out}: expected a .mp4 file")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.is_dir():
+        raise UserError(f"--out {args.out}: is a directory; expected a .mp4 file")
+    _make_parent(out, "--out")
     tmp = out.with_name(f".{out.name}.tmp.mp4")
     try:
         episode, _, rec = render.simulate(sc, args.seed, args.controller, tmp, args.camera,
@@ -294,6 +304,9 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationDiverged as exc:
         print(f"mjslip: simulation diverged: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
+    except OSError as exc:  # a path the user gave that cannot be read or written
+        print(f"mjslip: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
 
 
 if __name__ == "__main__":

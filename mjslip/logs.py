@@ -45,9 +45,17 @@ def _jsonable(x):
 
 
 def check_out_dir(out_dir: Path) -> None:
+    """Refuse an --out that exists and is not empty, or that cannot be created."""
+    out_dir = Path(out_dir)
     if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
         raise UserError(f"--out {out_dir}: exists and is not an empty directory; "
                         "choose a new directory (nothing is overwritten)")
+    ancestor = out_dir.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UserError(f"--out {out_dir}: {ancestor} is a file, so the directory cannot be "
+                        "created")
 
 
 def write_run_dir(out_dir: Path, write) -> Path:
