@@ -214,9 +214,6 @@ class CarPhysics:
         """Torque applied to each wheel over the last step: drive plus brake, N m."""
         return self._applied_torque
 
-    def wheel_centre_z_m(self) -> np.ndarray:
-        return self._hub_xpos[:, 2]
-
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far (name -> count), only those > 0."""
         counts = self.data.warning.number  # one array; iterating the structs is slow

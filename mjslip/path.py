@@ -173,10 +173,6 @@ class Path:
             return float(s_new + laps * self.length_m), float(lateral)
         return float(s_new), float(lateral)
 
-    def self_intersects(self, spacing_m: float = 2.0) -> bool:
-        """Whether the curve crosses itself (segments not adjacent)."""
-        return self.first_crossing(spacing_m) is not None
-
     def first_crossing(self, spacing_m: float = 2.0) -> tuple[float, float] | None:
         """Arc lengths (s_a, s_b) of the first self-crossing found, or None."""
         idx = np.unique(np.append(np.searchsorted(self.s, np.arange(0, self.length_m, spacing_m)),

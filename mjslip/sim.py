@@ -142,14 +142,6 @@ def _observe_args(car: CarPhysics) -> tuple:
             car.wheel_torque_nm())
 
 
-def observe(car: CarPhysics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ground truth (body, wheel) and exact sensor values of the current snapshot."""
-    row = np.empty((1, len(COLUMNS)))
-    exact = np.empty(_N_SENSOR)
-    _observe_into(row, 0, car.snapshot_time_s, exact, *_observe_args(car))
-    return row[0, :_N_BODY].copy(), row[0, _N_BODY:_SENSOR_AT].copy(), exact
-
-
 @njit
 def _finish_row(table, k, readings, beta_hat, steer_cmd, torque_cmd, steer_max, torque_max):
     """Clip the commands and log them with the readings; return (steer, torques) clipped."""
@@ -209,8 +201,7 @@ class Ticker:
 
     def observe(self, k: int) -> np.ndarray:
         """Truth of the current snapshot into table[k]; returns the noisy sensor readings."""
-        _observe_into(self.table, k, self._data.time - self.car.timestep_s, self.exact,
-                      *self._observe_args)
+        _observe_into(self.table, k, self.car.snapshot_time_s, self.exact, *self._observe_args)
         return self.sensors.read(self.exact)
 
     def finish(self, k: int, readings: np.ndarray, beta_hat: float, steer_cmd: float,

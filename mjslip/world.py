@@ -48,20 +48,6 @@ def uniform(mu: float, x_min: float, x_max: float, half_width: float) -> list[Su
     return [Surface(mu, (Box(x_min, x_max, -half_width, half_width),))]
 
 
-def split_mu(mu_left: float, mu_right: float, x_min: float, x_max: float,
-             half_width: float) -> list[Surface]:
-    """Left half (y > 0) on mu_left, right half on mu_right."""
-    return [Surface(mu_left, (Box(x_min, x_max, 0.0, half_width),)),
-            Surface(mu_right, (Box(x_min, x_max, -half_width, 0.0),))]
-
-
-def mu_step(mu_before: float, mu_after: float, x_step: float, x_min: float, x_max: float,
-            half_width: float) -> list[Surface]:
-    """mu_before for x < x_step, mu_after beyond."""
-    return [Surface(mu_before, (Box(x_min, x_step, -half_width, half_width),)),
-            Surface(mu_after, (Box(x_step, x_max, -half_width, half_width),))]
-
-
 def patches(base_mu: float, area: Box, patch_list: list[tuple[Box, float]]) -> list[Surface]:
     """A base surface with rectangular patches (later patches win where they overlap).
 

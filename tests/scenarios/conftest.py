@@ -140,11 +140,20 @@ def wheel_array(log, quantity: str) -> np.ndarray:
     return np.array([log[quantity.format(w=w)] for w in WHEELS])
 
 
+def lane_sections(x0: float, lengths, lanes) -> list[tuple]:
+    """[(x_start, x_end, centre_y or None, width)] from section lengths and (centre, width)."""
+    out, x = [], x0
+    for length, (centre, width) in zip(lengths, lanes):
+        out.append((x, x + length, centre, width))
+        x += length
+    return out
+
+
 TOOLS = types.SimpleNamespace(
     run=run_scenario, fresh_run=fresh_run, assert_log_finite=assert_log_finite,
     project=project, cone_gaps=cone_gaps, count_cone_hits=count_cone_hits,
     course_end_x=course_end_x, friction_utilisation=friction_utilisation,
-    wheel_array=wheel_array, G=GRAVITY_MPS2, WHEELS=WHEELS, CONE_RADIUS_M=CONE_RADIUS_M)
+    wheel_array=wheel_array, lane_sections=lane_sections, G=GRAVITY_MPS2, WHEELS=WHEELS, CONE_RADIUS_M=CONE_RADIUS_M)
 
 
 @pytest.fixture(scope="session")

@@ -6,13 +6,11 @@ against the standard (sections 12 / 13.5 / 11 / 12.5 / 12 m, lane widths
 middle of each section; cones_hit recounted from the log and on synthetic
 logs; passed consistent; throttle released at the course.
 
-Known defect (strict xfail below): the reference path's cosine blends reach
-each lane centre exactly at the lane's first cone, with a peak curvature of
-0.11 1/m; the driver's curvature limit (ay_max_g = 2 g) caps the speed to
-sqrt(2 g / 0.11) ~ 13.4 m/s (48 km/h) before the course whatever speed_kmh
-asks, so the course is not "entered at constant speed"; and the car is
-0.4-0.6 m short of the offset lane's centre at its first cones, so 3-5
-cones are hit at every speed from 30 to 80 km/h.
+Known limitation (strict xfail below): the reference path joins the lane
+centres with cosine blends flat at each section end, so the whole offset
+happens in the 13.5 m gap (peak curvature ~0.09 1/m): the course is never
+passed, 3-5 cones hit at every speed from 30 to 80 km/h. The entry speed is
+the scenario's (no curvature speed limit: ay_max_g = 100).
 """
 
 from __future__ import annotations
@@ -21,6 +19,8 @@ import dataclasses
 
 import numpy as np
 import pytest
+
+from .conftest import lane_sections
 
 from mjslip import metrics as metrics_mod
 from mjslip.scenario import Cones
@@ -46,11 +46,7 @@ def sections(scenario):
     offset = entry / 2 + 1.0 + middle / 2
     lengths = [12.0, 13.5, 11.0, 12.5, 12.0]
     lanes = [(0.0, entry), (None, 0), (offset, middle), (None, 0), (0.0, exit_)]
-    out, x = [], x0
-    for length, (centre, width) in zip(lengths, lanes):
-        out.append((x, x + length, centre, width))
-        x += length
-    return out
+    return lane_sections(x0, lengths, lanes)
 
 
 def test_course_geometry_follows_iso_3888_2(default_run, tools):

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from .conftest import lane_sections
+
 NAME = "lane-change-iso3888-1"
 GRID = [(60.0, 1.0), (60.0, 0.8), (80.0, 1.0), (80.0, 0.8)]
 
@@ -37,11 +39,7 @@ def sections(scenario):
     lengths = [15.0, 30.0, 25.0, 25.0, 15.0]
     lanes = [(0.0, 1.1 * w + 0.25), (None, 0.0), (3.5, 1.2 * w + 0.25), (None, 0.0),
              (0.0, 1.3 * w + 0.25)]
-    out, x = [], x0
-    for length, (centre, width) in zip(lengths, lanes):
-        out.append((x, x + length, centre, width))
-        x += length
-    return out
+    return lane_sections(x0, lengths, lanes)
 
 
 def test_course_geometry_follows_iso_3888_1(default_run, tools):
