@@ -223,13 +223,22 @@ def unit_of(column: str) -> str:
     return "1"
 
 
+def car_of(params: VehicleParams) -> dict:
+    """The car a model is trained for, as a model directory records it."""
+    return {"mass_kg": params.mass_kg, "yaw_inertia_kgm2": params.yaw_inertia_kgm2,
+            "cg_to_front_axle_m": params.cg_to_front_axle_m,
+            "cg_to_rear_axle_m": params.cg_to_rear_axle_m, "tyre_model": params.tyre_model,
+            "tyre": [float(v) for v in params.tyre]}
+
+
 def save(estimator: Estimator, out_dir, training: dict | None = None) -> Path:
     """Write a trained estimator as a model directory (``learning.model_dir``)."""
     arrays, state = estimator.to_arrays()
     columns = list(estimator.inputs) + list(estimator.outputs)
     meta = {"estimator": estimator.name, "inputs": list(estimator.inputs),
             "outputs": list(estimator.outputs), "units": {c: unit_of(c) for c in columns},
-            "control_dt_s": estimator.context.control_dt_s, "state": state,
+            "control_dt_s": estimator.context.control_dt_s,
+            "car": car_of(estimator.context.params), "state": state,
             "training": training or {},
             # The per-epoch history stays out: a model directory is a few kB.
             "metrics": {k: v for k, v in getattr(estimator, "record", {}).items()
@@ -245,6 +254,11 @@ def load(path, context: EstimatorContext) -> Estimator:
     if dt is not None and abs(dt - context.control_dt_s) > 1e-12:
         raise UserError(f"model {path}: trained at a control period of {dt} s, this run "
                         f"ticks every {context.control_dt_s} s (retrain at this rate)")
+    trained_for = meta.get("car")
+    if trained_for is not None and trained_for != car_of(context.params):
+        diff = [k for k, v in car_of(context.params).items() if trained_for.get(k) != v]
+        raise UserError(f"model {path}: trained for another car ({', '.join(diff)} differ from "
+                        "this run's vehicle); retrain it on sweeps of this vehicle (--vehicle)")
     try:
         estimator = cls.from_arrays(context, arrays, meta, tuple(meta["inputs"]))
     except (KeyError, ValueError, TypeError, IndexError) as exc:

@@ -357,3 +357,12 @@ def test_an_untrained_estimator_says_how_to_train_it(context, monkeypatch, tmp_p
     from mjslip.errors import UserError
     with pytest.raises(UserError, match="mjslip estimator train mlp"):
         estimators.make("mlp", context)
+
+
+def test_a_model_of_another_car_is_refused(trained, tmp_path, capsys):
+    path = _model(trained, tmp_path, "ekf-nn")
+    code, _, err = run_cli(capsys, "run", "straight", "--vehicle", "bmw320i", "--estimator",
+                           path, "--out", tmp_path / "run")
+    assert code == 2
+    one_line(err, "trained for another car", "mass_kg", "tyre_model")
+    assert not (tmp_path / "run").exists()
