@@ -24,7 +24,7 @@ def _build(plan):
         timing = plan.scenario.sim.timing.effective()
         age = timing.pose_latency_s + 0.5 * max(1.0 / timing.pose_rate_hz - dt, 0.0)
         kw = dict(ay_max_g=ref.ay_max_g, coast_from_x_m=ref.coast_from_x_m, pedals=pedals,
-                  pose_age_s=age)
+                  pose_age_s=age, mu=plan.scenario.road.mu)
         if ref.overtake:
             road = plan.scenario.road
             return OvertakingDriver(p, dt, plan.reference_path, road.lane_width_m, road.lanes,

@@ -1,28 +1,39 @@
-"""Path-following driver: Stanley steering with curvature feedforward, PI speed.
+"""Path-following driver: Stanley steering on the planned motion's feedforward, PI speed.
 
-Steering (Stanley: Hoffmann, Tomlin, Montemerlo and Thrun, 2007, plus a
-feedforward): with e the lateral offset of the front axle from the path
-(left positive), psi_p the path heading and kappa_p its curvature at a
-preview of ``preview_s`` seconds of travel ahead of the front axle's
-projection,
+The reference path is the one the centre of mass should follow. Along it the car's yaw is
+not the path's heading (the body sideslips), and the steer it takes is not l kappa (the
+tyres slip, the yaw lags): both come from the car's single-track model driven along the
+path at the car's speed (``mjslip.vehicle.single_track.PlannedMotion``), which gives the
+planned yaw psi_m and the steer delta_ff that realises it. With s the centre of mass's
+projection on the path, e its lateral offset (left positive) and e_f = e + a sin(psi -
+psi_m(s)) the front axle's offset from where the planned pose puts it,
 
-    delta = L kappa_p + wrap(psi_p - psi) - atan(k e / max(v, 1 m/s))
+    delta = delta_ff(s + t_p v) + wrap(psi_m(s) - psi) - atan(k e_f / v)
 
-(L the wheelbase, k = ``gain``). Tuned on the ISO 3888 courses and the
-slaloms (k = 2.5, preview 0.15 s; pure pursuit lagged by up to 1.2 m there).
+(Stanley: Hoffmann, Tomlin, Montemerlo and Thrun, 2007, with the model's feedforward), so
+a car on its planned pose steers exactly the model's angle. The model runs ``preview_s``
+ahead of the car (the steering's and the sensors' lag); k = ``gain``. Tuned on ISO 3888-2
+at 57 km/h, ISO 3888-1 at 80-88 km/h and the 18 m slalom (k = 2.5, t_p = 0.05 s): 0.05-0.2 m
+of tracking error at 0.4-0.8 g. The law before it (l kappa, the heading error at a 0.15 s
+preview point, no sideslip) tracked ISO 3888-2 at 60 km/h to 0.38 m. Through a curvature
+step (an arc joined to a straight) it overshoots the step's lateral acceleration by about
+0.1 g for a moment.
 Speed: the reference speed from the scenario, capped by a curvature limit
 v <= sqrt(ay_max / |kappa|) previewed over the braking distance ahead,
 tracked by ``SpeedHold``. It reads only sensors (pose from the GNSS/INS
-reading, speed from the speed sensor) and never controls slip: on low mu it
-may fail, and the metrics say so.
+reading, speed from the speed sensor) and the test surface's nominal friction, and never
+controls slip: on low mu it may fail, and the metrics say so.
 """
 
 from __future__ import annotations
+
+import collections
 
 import numpy as np
 
 from mjslip.constants import GRAVITY_MPS2
 from mjslip.controllers.open_loop import SpeedHold, floored, wheel_torques
+from mjslip.vehicle.single_track import PlannedMotion
 from mjslip.protocols.path import Path
 from mjslip.vehicle.params import VehicleParams
 
@@ -35,11 +46,14 @@ class PathFollower:
     def __init__(self, params: VehicleParams, control_dt_s: float, path: Path, speed_mps,
                  ay_max_g: float = 0.6, decel_mps2: float = 4.0, accel_mps2: float = 2.0,
                  gain: float = 2.5,
-                 preview_s: float = 0.15, coast_from_x_m: float = np.inf,
-                 pedals: tuple[float, float] = (np.inf, np.inf), pose_age_s: float = 0.0):
+                 preview_s: float = 0.05, coast_from_x_m: float = np.inf,
+                 pedals: tuple[float, float] = (np.inf, np.inf), pose_age_s: float = 0.0,
+                 mu: float = 1.0):
         """speed_mps: a number, or a function of time giving the reference speed;
         pose_age_s: how old the pose reading is on average (its latency and half its update
-        period): the driver dead-reckons it forward by that much with the speed and the gyro."""
+        period): the driver dead-reckons it forward by that much with the speed and the gyro;
+        mu: the test surface's nominal friction, which a test driver knows (the feedforward's
+        tyre curves)."""
         self.params = params
         self.control_dt_s = control_dt_s
         self.path = path
@@ -54,6 +68,8 @@ class PathFollower:
         self.coast_from_x_m = coast_from_x_m
         self.pedals = pedals
         self.pose_age_s = pose_age_s
+        self.motion = PlannedMotion(params, mu, control_dt_s)
+        self._planned = collections.deque(maxlen=64)
         self.reset()
 
     def reset(self) -> None:
@@ -80,21 +96,27 @@ class PathFollower:
 
     def steer_rad(self, x: float, y: float, yaw: float, v: float) -> float:
         p = self.params
-        front_x = x + p.cg_to_front_axle_m * np.cos(yaw)
-        front_y = y + p.cg_to_front_axle_m * np.sin(yaw)
-        self.s_m, lateral = self.path.project(front_x, front_y, self.s_m)
-        offset, _ = self.offset_m(self.s_m)
-        self.lateral_error_m = lateral - offset
+        first = self.s_m is None
+        self.s_m, lateral = self.path.project(x, y, self.s_m)
         ahead = self.s_m + self.preview_s * abs(v)
-        _, _, psi_path = self.path.at(ahead)
-        psi_path += np.arctan(self.offset_m(ahead)[1])
-        kappa = self.path.curvature_at(ahead)
-        heading_error = np.arctan2(np.sin(psi_path - yaw), np.cos(psi_path - yaw))
+        offset, slope = self.offset_m(ahead)
+        chi = self.path.at(ahead)[2] + np.arctan(slope)
+        if first:
+            self.motion.reset(chi)
+            self._planned.clear()
+        planned_yaw, feedforward = self.motion.step(chi, self.path.curvature_at(ahead), v)
+        # The model runs ahead by the preview; the heading is judged against its yaw here.
+        self._planned.append((ahead, planned_yaw))
+        stations, yaws = zip(*self._planned)
+        planned_here = float(np.interp(self.s_m, stations, yaws))
+        heading_error = np.arctan2(np.sin(planned_here - yaw), np.cos(planned_here - yaw))
+        self.lateral_error_m = (lateral - self.offset_m(self.s_m)[0]
+                                - p.cg_to_front_axle_m * np.sin(heading_error))
         correction = np.arctan2(self.gain * self.lateral_error_m, max(abs(v), 1.0))
         # A large error is closed gently: the correction is capped (a step of
         # a lane width at speed would otherwise spin the car).
         correction = np.clip(correction, -self.correction_max_rad, self.correction_max_rad)
-        return float(p.wheelbase_m * kappa + heading_error - correction)
+        return float(feedforward + heading_error - correction)
 
     def pose(self, readings) -> tuple[float, float, float]:
         """The pose now: the reading dead-reckoned over its age with speed and yaw rate."""

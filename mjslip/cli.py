@@ -90,6 +90,11 @@ def cmd_run(args) -> int:
               f"({info['real_time_factor']:.0f}x real time); peak ay "
               f"{m['peak_ay_mps2'] / GRAVITY_MPS2:.2f} g, peak |beta| "
               f"{m['peak_abs_beta_rad']:.4f} rad{lost}")
+        course = info["protocol"].get("course_path")
+        if course is not None and "passed" in m:
+            print(f"course: {'passed' if m['passed'] else 'FAILED'}, {m['cones_hit']:.0f} cones hit,"
+                  f" tracking error {m.get('tracking_error_m', float('nan')):.3f} m, cone margin "
+                  f"{m['cone_margin_m']:+.3f} m; path {course['verdict']}")
         written = ["log.parquet", "summary.json"]
         if not args.no_plots:
             written += ["overview.png", "wheels.png", "track.png"]
@@ -301,6 +306,49 @@ def cmd_experiment(args) -> int:
     return 0
 
 
+def cmd_verdicts(args) -> int:
+    from mjslip.lab import verdicts
+    rows = []  # progress goes to stderr, so that stdout is the table alone
+    for row in verdicts.run_grids(args.scenario or None):
+        print(verdicts.describe(row), file=sys.stderr, flush=True)
+        rows.append(row)
+    if args.json:
+        _print_json(rows)
+    else:
+        print(verdicts.markdown(rows) if args.markdown else verdicts.text(rows))
+    return 0
+
+
+def cmd_limit(args) -> int:
+    import dataclasses
+    from mjslip.lab import limit
+    from mjslip.vehicle import vehicles
+    for name in args.vehicle or ():
+        vehicles.REGISTRY.get(name)  # an unknown name fails before any run
+
+    def progress(t):
+        verdict = "pass" if t.passed else (f"FAIL ({t.cones_hit} cones"
+                                           f"{', lost control' if t.lost_control else ''})")
+        print(f"  {t.speed_kmh:4d} km/h {verdict}; path asks {t.path_peak_ay_g:.2f} g, tracking "
+              f"error {t.tracking_error_m:.3f} m", file=sys.stderr, flush=True)
+
+    rows = []  # progress goes to stderr, so that stdout is the result alone
+    for name in args.scenario:
+        for vehicle in args.vehicle or [None]:
+            for mu in args.mu:
+                print(f"{name} {vehicle or '(scenario vehicle)'} mu {mu:g}:", file=sys.stderr)
+                rows.append(limit.find(name, mu, vehicle, tuple(args.set), progress))
+    if args.json:
+        _print_json([dataclasses.asdict(r) for r in rows])
+    elif args.markdown:
+        print(limit.markdown(rows))
+    else:
+        for r in rows:
+            best = "none" if r.highest_pass_kmh is None else f"{r.highest_pass_kmh} km/h"
+            print(f"{r.scenario} {r.vehicle} mu {r.mu:g}: highest passing entry speed {best}")
+    return 0
+
+
 def _registry_command(kind: str):
     def cmd(args) -> int:
         import importlib
@@ -330,6 +378,13 @@ def _door_args(p) -> None:
                    help="registered controller (`mjslip controllers`; default driver)")
     p.add_argument("--estimator", help="registered estimator run every tick (`mjslip "
                                        "estimators`; default none)")
+
+
+def _table_form(p, json_help: str) -> None:
+    """--json or --markdown (the README's table); neither: plain text."""
+    form = p.add_mutually_exclusive_group()
+    form.add_argument("--json", action="store_true", help=json_help)
+    form.add_argument("--markdown", action="store_true", help="a Markdown table (the README's)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -439,6 +494,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes for the seed-001 grid sweep (0 = skip it)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("limit", help="the highest entry speed that passes a cone course",
+                       description="Bisect the entry speed (whole km/h, 30-140) at which the "
+                                   "default driver passes the course: no cone hit, control "
+                                   "kept; every speed tried is printed on stderr.")
+    p.add_argument("scenario", nargs="+", help="cone-course scenarios (name or TOML file)")
+    p.add_argument("--mu", type=float, nargs="+", default=[1.0], help="road friction(s)")
+    p.add_argument("--vehicle", nargs="+", metavar="NAME",
+                   help="vehicle preset(s) (default: the scenario's)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any scenario field (repeatable)")
+    _table_form(p, "every trial as JSON")
+    p.set_defaults(func=cmd_limit)
+
+    p = sub.add_parser("verdicts", help="run every scenario's verdict grid and print the table",
+                       description="Run the verdict grid of each scenario (the points its test "
+                                   "suite judges: default driver, no estimator), one progress "
+                                   "line per point on stderr, then the table on stdout.")
+    p.add_argument("--scenario", action="append", default=[], metavar="NAME",
+                   help="only this scenario's grid (repeatable; default: all)")
+    _table_form(p, "a JSON list of the rows")
+    p.set_defaults(func=cmd_verdicts)
     return parser
 
 

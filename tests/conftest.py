@@ -1,10 +1,11 @@
 """Fixtures shared by every suite (the helpers themselves live in ``support``).
 
 A scenario suite sets ``NAME`` (the registered scenario), optionally
-``DEFAULT`` (a ``support.Case`` for ``default_run``) and ``GRID`` (the
-``support.Case`` list that ``grid_run`` is parameterised over, each with
-its expected verdict); ``passing_run`` takes the grid cases expected to
-pass (``expect["passed"] == 1``).
+``DEFAULT`` (a ``support.Case`` for ``default_run``), ``EXPECT`` (grid label
+-> expected verdict) and ``GRID`` (``support.grid(NAME, EXPECT)``: the points
+of ``mjslip.lab.verdicts`` as ``support.Case``, each with its expected
+verdict, that ``grid_run`` is parameterised over); ``passing_run`` takes the
+grid cases expected to pass (``expect["passed"]`` true).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import support
 def pytest_generate_tests(metafunc):
     grid = getattr(metafunc.module, "GRID", None)
     for name, keep in (("grid_run", lambda c: True),
-                       ("passing_run", lambda c: c.expect.get("passed") == 1.0)):
+                       ("passing_run", lambda c: bool(c.expect.get("passed")))):
         if name in metafunc.fixturenames:
             cases = [c for c in grid if keep(c)]
             metafunc.parametrize(name, cases, ids=[c.id for c in cases], indirect=True,

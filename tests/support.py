@@ -16,6 +16,7 @@ import numpy as np
 
 from mjslip import controllers
 from mjslip.constants import WHEELS
+from mjslip.lab import verdicts
 from mjslip.protocols import scenario as scenario_mod
 from mjslip.runs import metrics as metrics_mod
 from mjslip.runs import run as run_mod
@@ -36,7 +37,8 @@ class Case:
     sets: tuple[str, ...] = ()
     seed: int = 0
     expect: dict = dataclasses.field(default_factory=dict, hash=False, compare=False)
-    """Metric name -> the value this point must give (e.g. {"passed": 0.0}); see ``assert_verdict``."""
+    """The verdict this point must give, every field of ``verdicts.verdict`` (e.g.
+    {"passed": False, "cones_hit": 2, "lost_control": False}); see ``assert_verdict``."""
     label: str = ""
 
     @property
@@ -98,6 +100,22 @@ def run(name: str, speed_kmh=None, mu=None, sets=(), seed: int = 0,
     return _RUNS[key]
 
 
+def grid(name: str, expect: dict[str, dict]) -> list[Case]:
+    """The verdict grid of ``name`` (``mjslip.lab.verdicts``) as cases, each carrying the
+    verdict the suite expects at its label (``expect``: label -> verdict)."""
+    return [Case(p.speed_kmh, p.mu, p.sets, p.seed, expect.get(p.label, {}), p.label)
+            for p in verdicts.grid(name)]
+
+
+def assert_expectations_cover_the_grid(name: str, expect: dict[str, dict]) -> None:
+    """The suite expects a verdict at every point of the grid and at no other label."""
+    labels = [p.label for p in verdicts.grid(name)]
+    assert len(set(labels)) == len(labels), f"{name}: duplicate labels in {labels}"
+    assert set(expect) == set(labels), (f"{name}: no expected verdict for "
+                                        f"{sorted(set(labels) - set(expect))}; not in the "
+                                        f"grid: {sorted(set(expect) - set(labels))}")
+
+
 def run_case(name: str, case: Case) -> Run:
     """The memoised run of a grid case, carrying the case (and its expected verdict)."""
     base = run(name, case.speed_kmh, case.mu, case.sets, case.seed)
@@ -131,11 +149,15 @@ def single_track_model(params, speed_mps: float) -> tuple[np.ndarray, np.ndarray
 
 
 def assert_verdict(r: Run) -> None:
-    """Every metric the case expects has exactly the expected value."""
+    """The run's verdict (every field of ``verdicts.verdict``) is exactly the expected one."""
     assert r.case.expect, f"{r.case.id}: the suite states no verdict for this grid point"
+    got = verdicts.verdict(r.metrics)
+    assert got.keys() == r.case.expect.keys(), (f"{r.scenario.name} {r.case.id}: verdict "
+                                                f"fields {sorted(got)}, expected "
+                                                f"{sorted(r.case.expect)}")
     for key, value in r.case.expect.items():
-        assert r.metrics[key] == value, (f"{r.scenario.name} {r.case.id}: {key} = "
-                                         f"{r.metrics[key]!r}, expected {value!r}")
+        assert got[key] == value, (f"{r.scenario.name} {r.case.id}: {key} = {got[key]!r}, "
+                                   f"expected {value!r}")
 
 
 def assert_log_finite(episode) -> None:

@@ -321,3 +321,24 @@ def test_run_with_an_estimator_logs_its_outputs(tmp_path, capsys, estimator):
     else:
         # A real estimate from the sensors: close to the truth on a gentle slalom, not equal.
         assert 0 < np.sqrt(np.mean((beta_hat - beta) ** 2)) < np.radians(1.0)
+
+
+# --- mjslip verdicts ------------------------------------------------------------------------
+
+def test_verdicts_unknown_scenario_exits_2_before_running(capsys):
+    code, stdout, err = run_cli(capsys, "verdicts", "--scenario", "straight", "--scenario",
+                                "slalom-81m")
+    assert code == 2 and stdout == ""
+    assert_one_line_error(err, "--scenario 'slalom-81m'", "unknown scenario",
+                          "did you mean 'slalom-18m'", "allowed:", "turns-90")
+
+
+def test_verdicts_json_is_the_rows_and_progress_goes_to_stderr(capsys):
+    """The cheapest grid (one 6 s run): stdout one JSON list, one progress line per point."""
+    code, stdout, err = run_cli(capsys, "verdicts", "--scenario", "straight-accel-low-mu",
+                                "--json")
+    assert code == 0, err
+    assert json.loads(stdout) == [{"scenario": "straight-accel-low-mu", "label": "mu0.3",
+                                   "speed_kmh": 20.0, "mu": 0.3, "sets": [], "seed": 0,
+                                   "lost_control": False}]
+    assert err.splitlines() == ["straight-accel-low-mu mu0.3 (20 km/h, mu 0.3): in control"]

@@ -109,7 +109,8 @@ class Cones:
     start_x_m: float = field(100.0, "x of the first cone, m", -1e5, 1e5, False)
     spacing_m: float = field(18.0, "slalom cone spacing, m", 1.0, 500.0)
     count: int = field(8, "slalom cone count", 1, 200, False)
-    weave_m: float = field(1.5, "slalom: lateral offset of the path at each cone, m", 0.0, 20.0)
+    margin_m: float = field(0.05, "clearance the course path keeps between the body and every "
+                                 "cone, for the driver's tracking error, m", 0.0, 2.0, False)
     vehicle_width_m: float = field(1.8, "w in the ISO lane widths, m", 0.5, 5.0)
     points: tuple = field((), "layout points: [[x, y], ...] cone positions", items="pairs")
 
@@ -174,29 +175,28 @@ class Scenario:
         return (lane - (r.lanes - 1) / 2) * r.lane_width_m
 
     def course(self) -> courses.Course:
-        """The cone course (cones, path knots, end); knots empty without a course layout."""
+        """The cone course (cones, the side each is passed on, end); no sides without a course
+        layout."""
         c = self.cones
         if c.layout == "slalom":
-            return courses.slalom(c.spacing_m, c.count, c.weave_m, c.start_x_m)
+            return courses.slalom(c.spacing_m, c.count, c.start_x_m)
         if c.layout == "iso3888-2":
             return courses.iso3888_2(c.vehicle_width_m, c.start_x_m)
         if c.layout == "iso3888-1":
             return courses.iso3888_1(c.vehicle_width_m, c.start_x_m)
         return courses.Course([tuple(p) for p in c.points], [], None)
 
-    def reference_path(self) -> Path:
-        """Waypoints if given, else the cone course's path, else the chosen lane."""
-        knots = [tuple(p) for p in self.reference.waypoints] or self.course().knots
-        if knots:
-            return Path.from_waypoints(knots)
-        return self.lane_path(self.reference.lane)
+    def follows_course(self) -> bool:
+        """The driver follows the cone course's optimised path (``course_path``, made for the
+        car in the run's plan): a path reference, a course layout, no waypoints."""
+        return (self.reference.kind == "path" and not self.reference.waypoints
+                and self.cones.layout in ("slalom", "iso3888-2", "iso3888-1"))
 
-    def start_pose(self) -> tuple[float, float, float]:
-        """(x, y, yaw) where the car starts: the start of the path it follows."""
-        if self.reference.kind != "path":
-            return 0.0, 0.0, 0.0
-        x, y, psi = self.reference_path().at(0.0)
-        return float(x), float(y), float(psi)
+    def reference_path(self) -> Path:
+        """Waypoints if given, else the chosen lane (a cone course's path: ``follows_course``)."""
+        if self.reference.waypoints:
+            return Path.from_waypoints([tuple(p) for p in self.reference.waypoints])
+        return self.lane_path(self.reference.lane)
 
     def surfaces(self) -> list[world_mod.Surface]:
         r = self.road

@@ -1,20 +1,47 @@
 """FMVSS 126 sine with dwell: the amplitude A, the steer timing (BOS, COS) and the metrics.
 
-The protocol (49 CFR 571.126 S6.3 and S5.2, as the README summarises it):
+The protocol (49 CFR 571.126 S6.3, S5.2 and S7.11.6, as the README summarises it):
 
 - A is the road-wheel angle at which a slowly increasing steer (13.5 deg/s
   at the steering wheel, i.e. 13.5 deg/s / steering ratio at the road
   wheels) reaches 0.3 g at the test speed; ``amplitude_a_rad`` finds it by
   a calibration run on a straight pad (no noise, the car and rates of the
   scenario), the first tick where the 0.25 s mean of ay reaches 0.3 g.
+  S6.3 states A at the steering wheel: ``a_swa_deg`` = A x steering ratio.
 - The test is a 0.7 Hz sine of amplitude ``amplitude_a`` x A with a 0.5 s
-  dwell at the second peak; BOS is the beginning of steer, COS its
-  completion.
-- Metrics (``metrics``): the yaw-rate peak of the second (dwell) lobe
-  between BOS and COS, the yaw rate 1.00 s and 1.75 s after COS over that
-  peak (limits 0.35 and 0.20), and the lateral displacement of the centre
-  of mass from the heading at BOS, 1.07 s after BOS (at least 1.83 m for
-  runs at 5 A or more).
+  dwell at the second peak.
+- Timing (S7.11.6) is measured on the log, never taken from the programme,
+  so anyone can recompute it from ``log.parquet`` (``steer_timing``). The
+  steering-wheel angle is the logged commanded road-wheel angle
+  ``steer_cmd_rad`` (the mean road-wheel angle the driver asked for, after
+  the loop's clip to the car's steer limit, before the actuator's lag)
+  times ``steering_ratio`` (the summary's ``vehicle`` block has it).
+
+  - BOS, "the time when the steering wheel angle first reaches 5 degrees":
+    the first tick k with |SWA| >= 5 deg; BOS is where the line from tick
+    k-1 to tick k reaches 5 deg in the direction of SWA_k (the first
+    lobe's sign). Where the SWA at k-1 is exactly zero (a programme that
+    leaves zero between two ticks), the chord through ticks k and k+1 is
+    extended back to 5 deg instead, clipped to [t_{k-1}, t_k].
+  - COS, "the time when the steering wheel angle returns to zero after
+    completing the sine with dwell": the second lobe begins at the first
+    tick after BOS where the SWA reaches 5 deg of the other sign (the
+    dwell lies in that lobe); COS is the first return to zero after it,
+    between the last tick k-1 still of the second lobe's sign and tick k
+    (zero or of the first lobe's sign). Where the SWA at k crosses zero,
+    COS is the linear interpolation between k-1 and k; where it is
+    exactly zero (a programme that stops at zero between two ticks), the
+    chord through ticks k-2 and k-1 is extended to zero, clipped to
+    [t_{k-1}, t_k].
+  - No tick reaching 5 deg gives BOS = COS = NaN; no return to zero after
+    a second lobe gives COS = NaN. Every metric that needs a missing time,
+    or a time past the end of the log, is NaN and the run does not pass.
+- Metrics (``metrics``, S5.2): the yaw-rate peak of the second (dwell)
+  lobe between BOS and COS, the yaw rate 1.00 s and 1.75 s after COS over
+  that peak (limits 0.35 and 0.20), and the lateral displacement of the
+  centre of mass 1.07 s after BOS, across the heading at BOS (at least
+  1.83 m for runs at 5 A or more). Values at times between ticks are
+  linearly interpolated (the heading and position at BOS too).
 
 A run resolves ``protocol(scenario)`` once into its plan; the summary
 stores it. A metric never runs a simulation. The calibration is cached in
@@ -34,6 +61,7 @@ from mjslip.protocols.scenario import Scenario
 from mjslip.protocols.steer import SteerSignal
 from mjslip.sim.loop import Simulation
 from mjslip.vehicle.car import CarPhysics
+from mjslip.vehicle.params import vehicle_params
 from mjslip.vehicle.world import build_world, uniform
 
 SLOW_STEER_RATE_DEGPS = 13.5
@@ -46,6 +74,10 @@ DISPLACEMENT_AT_S = 1.07
 DISPLACEMENT_MIN_M = 1.83
 DISPLACEMENT_FROM_A = 5.0
 """Amplitudes (in A) from which the lateral displacement is required (S5.2.3)."""
+BOS_SWA_DEG = 5.0
+"""Steering-wheel angle that marks the beginning of steer, deg (S7.11.6)."""
+COMMAND_COLUMN = "steer_cmd_rad"
+"""The log's commanded (clipped) mean road-wheel angle, rad: the SWA over the steering ratio."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,12 +91,20 @@ class SineWithDwell:
     amplitude_a: float
     """The amplitude in multiples of A."""
     bos_s: float
-    """Beginning of steer, s."""
+    """The programme's start (its sine begins), s; the S7.11.6 BOS is measured (``metrics``)."""
     cos_s: float
-    """Completion of steer, s."""
+    """The programme's end, s; the S7.11.6 COS is measured (``metrics``)."""
+    steering_ratio: float
+    """Steering-wheel angle over road-wheel angle of the run's car."""
+    a_swa_deg: float = dataclasses.field(init=False)
+    """A as a steering-wheel angle (S6.3 states it so), deg."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "a_swa_deg", float(np.degrees(self.a_rad * self.steering_ratio)))
 
 
 _A_CACHE: dict = {}
+_RATIO_CACHE: dict = {}
 
 
 def amplitude_a_rad(scenario: Scenario) -> float:
@@ -96,8 +136,18 @@ def amplitude_a_rad(scenario: Scenario) -> float:
     return _A_CACHE[key]
 
 
+def steering_ratio(scenario: Scenario) -> float:
+    """The steering ratio of the scenario's car (its vehicle and car overrides)."""
+    key = (scenario.vehicle, tuple(sorted(scenario.car.items())))
+    if key not in _RATIO_CACHE:
+        world = build_world(uniform(1.0, -10.0, 10.0, 10.0), scenario.car,
+                            vehicle=scenario.vehicle)
+        _RATIO_CACHE[key] = float(vehicle_params(world.model).steering_ratio)
+    return _RATIO_CACHE[key]
+
+
 def protocol(scenario: Scenario) -> SineWithDwell | None:
-    """The sine-with-dwell timing and amplitude of a scenario (None if it has no such steer)."""
+    """The sine-with-dwell amplitude and programme of a scenario (None if it has no such steer)."""
     st = scenario.steer
     if st.kind != "sine-dwell":
         return None
@@ -105,25 +155,82 @@ def protocol(scenario: Scenario) -> SineWithDwell | None:
     amplitude = st.amplitude_a * a if st.amplitude_rad == 0.0 else st.amplitude_rad
     return SineWithDwell(a_rad=float(a), amplitude_rad=float(amplitude),
                          amplitude_a=float(st.amplitude_a), bos_s=st.start_s,
-                         cos_s=st.completion_s())
+                         cos_s=st.completion_s(), steering_ratio=steering_ratio(scenario))
+
+
+def steer_timing(t_s: np.ndarray, swa_deg: np.ndarray) -> tuple[float, float]:
+    """(BOS, COS) of a steering-wheel angle trace, s, by S7.11.6 (the rule in the module doc).
+
+    NaN where the trace never reaches 5 deg (both) or never returns to zero after its
+    second lobe (COS).
+    """
+    t, s = np.asarray(t_s, dtype=float), np.asarray(swa_deg, dtype=float)
+    reached = np.flatnonzero(np.abs(s) >= BOS_SWA_DEG)
+    if not len(reached):
+        return np.nan, np.nan
+    k = int(reached[0])
+    lobe = np.sign(s[k])
+    if k == 0:
+        bos = float(t[0])
+    elif s[k - 1] == 0.0 and k + 1 < len(s) and lobe * s[k + 1] > lobe * s[k]:
+        # Still at rest at k-1: the steer began between the ticks; extend its rise back.
+        a, b = lobe * s[k], lobe * s[k + 1]
+        bos = float(np.clip(t[k] - (a - BOS_SWA_DEG) / (b - a) * (t[k + 1] - t[k]),
+                            t[k - 1], t[k]))
+    else:
+        a, b = lobe * s[k - 1], lobe * s[k]  # a < 5 <= b
+        bos = float(t[k - 1] + (BOS_SWA_DEG - a) / (b - a) * (t[k] - t[k - 1]))
+    second = np.flatnonzero(-lobe * s[k + 1:] >= BOS_SWA_DEG)
+    if not len(second):
+        return bos, np.nan
+    j = k + 1 + int(second[0])
+    back = np.flatnonzero(-lobe * s[j + 1:] <= 0.0)
+    if not len(back):
+        return bos, np.nan
+    k = j + 1 + int(back[0])
+    t0, t1, s0, s1 = t[k - 1], t[k], s[k - 1], s[k]
+    if s1 != 0.0:
+        return bos, float(t0 + s0 / (s0 - s1) * (t1 - t0))
+    # Landed exactly on zero: the zero lies in (t0, t1]; extend the approach to it.
+    slope = (s0 - s[k - 2]) / (t0 - t[k - 2])
+    if slope * s0 >= 0.0:  # not approaching zero: only t1 is known
+        return bos, float(t1)
+    return bos, float(np.clip(t0 - s0 / slope, t0, t1))
+
+
+def _at(t: np.ndarray, x: np.ndarray, when: float) -> float:
+    """x linearly interpolated at ``when``; NaN outside the log (or for a NaN time)."""
+    if not t[0] <= when <= t[-1]:
+        return np.nan
+    return float(np.interp(when, t, x))
 
 
 def metrics(log: dict[str, np.ndarray], sine: SineWithDwell) -> dict[str, float]:
-    """The S5.2 metrics of a run's log (see the module doc)."""
+    """The S5.2 metrics of a run's log, timed by S7.11.6 from its command (module doc)."""
     t, r = log["t_s"], log["yaw_rate_radps"]
-    bos, cos = sine.bos_s, sine.cos_s
-    lobe = -np.sign(sine.amplitude_rad) or -1.0
-    window = (t >= bos) & (t <= cos)
-    peak = float(lobe * np.max(lobe * r[window])) if window.any() else np.nan
-    ratios = {after: float(np.interp(cos + after, t, r)) / peak for after in YAW_RATIO_LIMITS}
-    i0 = int(np.searchsorted(t, bos))
-    yaw0 = log["yaw_rad"][i0]
-    dx = np.interp(bos + DISPLACEMENT_AT_S, t, log["x_m"]) - log["x_m"][i0]
-    dy = np.interp(bos + DISPLACEMENT_AT_S, t, log["y_m"]) - log["y_m"][i0]
-    displacement = float(-np.sin(yaw0) * dx + np.cos(yaw0) * dy)
+    swa_deg = np.degrees(log[COMMAND_COLUMN] * sine.steering_ratio)
+    bos, cos = steer_timing(t, swa_deg)
+    out = {"bos_s": bos, "cos_s": cos, "a_rad": sine.a_rad, "a_swa_deg": sine.a_swa_deg,
+           "steer_amplitude_rad": sine.amplitude_rad}
+    peak = np.nan
+    if np.isfinite(cos):
+        # The yaw lobe of the dwell has the sign of the second steer lobe.
+        lobe = -np.sign(np.interp(bos, t, swa_deg))
+        window = (t >= bos) & (t <= cos)
+        peak = float(lobe * np.max(lobe * r[window])) if window.any() else np.nan
+    # No yaw peak (a car that never turned): the ratios are undefined.
+    ratios = {after: _at(t, r, cos + after) / peak if peak else np.nan
+              for after in YAW_RATIO_LIMITS}
+    displacement = np.nan
+    if np.isfinite(bos):
+        yaw0 = _at(t, np.unwrap(log["yaw_rad"]), bos)
+        dx = _at(t, log["x_m"], bos + DISPLACEMENT_AT_S) - _at(t, log["x_m"], bos)
+        dy = _at(t, log["y_m"], bos + DISPLACEMENT_AT_S) - _at(t, log["y_m"], bos)
+        displacement = float(-np.sin(yaw0) * dx + np.cos(yaw0) * dy)
     needs_displacement = sine.amplitude_a >= DISPLACEMENT_FROM_A
+    # NaN compares False: a run without a measurable time does not pass.
     passed = (all(ratios[after] <= limit for after, limit in YAW_RATIO_LIMITS.items())
               and (abs(displacement) >= DISPLACEMENT_MIN_M or not needs_displacement))
-    return {"yaw_rate_peak_radps": peak, "yaw_rate_ratio_1_00s": ratios[1.00],
+    return {**out, "yaw_rate_peak_radps": peak, "yaw_rate_ratio_1_00s": ratios[1.00],
             "yaw_rate_ratio_1_75s": ratios[1.75], "lateral_displacement_1_07s_m": displacement,
-            "steer_amplitude_rad": sine.amplitude_rad, "passed": float(passed)}
+            "passed": float(passed)}

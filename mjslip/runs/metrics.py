@@ -65,36 +65,54 @@ def lost_control(log, plan) -> dict[str, float]:
 
 
 def cones_hit(log, plan) -> dict[str, float]:
-    """Cones whose disc ever overlaps the body's rectangle (footprint from the MJCF)."""
+    """Cones whose disc ever overlaps the body's rectangle (footprint from the MJCF), and
+    ``cone_margin_m``: the least clearance between the body and any cone's disc over the run
+    (negative: the depth of the worst overlap)."""
     cones, params = plan.cones, plan.params
     if not len(cones):
-        return {"cones_hit": 0.0}
+        return {"cones_hit": 0.0, "cone_margin_m": np.nan}
     dx = cones[None, :, 0] - log["x_m"][:, None]
     dy = cones[None, :, 1] - log["y_m"][:, None]
     c, s = np.cos(log["yaw_rad"])[:, None], np.sin(log["yaw_rad"])[:, None]
     along, across = c * dx + s * dy, -s * dx + c * dy
-    # Distance from the cone centre to the rectangle, then against the radius.
-    gap_x = np.maximum(np.abs(along) - params.body_half_length_m, 0.0)
-    gap_y = np.maximum(np.abs(across) - params.body_half_width_m, 0.0)
-    hit = np.hypot(gap_x, gap_y) < CONE_RADIUS_M
-    return {"cones_hit": float(np.count_nonzero(hit.any(axis=0)))}
+    # Distance from the cone centre to the rectangle (negative inside), then the radius.
+    out_x = np.abs(along) - params.body_half_length_m
+    out_y = np.abs(across) - params.body_half_width_m
+    outside = np.hypot(np.maximum(out_x, 0.0), np.maximum(out_y, 0.0))
+    distance = np.where((out_x < 0) & (out_y < 0), np.maximum(out_x, out_y), outside)
+    gap = distance - CONE_RADIUS_M
+    return {"cones_hit": float(np.count_nonzero((gap < 0).any(axis=0))),
+            "cone_margin_m": float(gap.min())}
 
 
 def lateral_deviation(log, plan) -> dict[str, float]:
-    """Max |offset| of the centre of mass from the reference path, m."""
+    """Max |offset| of the centre of mass from the reference path, m; on a cone course also
+    ``tracking_error_m``, the max while the centre of mass is between the first cone and the
+    course's end."""
     path = plan.reference_path
-    s_hint, worst = None, 0.0
+    s_hint, offsets = None, []
     for x, y in zip(log["x_m"][::5], log["y_m"][::5]):
         s_hint, lateral = path.project(x, y, s_hint)
-        worst = max(worst, abs(lateral))
-    return {"max_lateral_deviation_m": float(worst)}
+        offsets.append(abs(lateral))
+    out = {"max_lateral_deviation_m": float(max(offsets, default=0.0))}
+    if plan.course_end_x_m is not None and len(plan.cones):
+        x = log["x_m"][::5]
+        inside = (x >= plan.cones[:, 0].min()) & (x <= plan.course_end_x_m)
+        out["tracking_error_m"] = float(np.max(np.asarray(offsets)[inside])) if inside.any() \
+            else np.nan
+    return out
 
 
 def course_passed(log, plan) -> dict[str, float]:
-    """1 if no cone was hit and the run reached the end of the course, else 0."""
+    """1 if no cone was hit and the run reached the end of the course, else 0; with the
+    optimised course path's verdict (``course_feasible``, ``course_peak_ay_g``)."""
     hits = cones_hit(log, plan)["cones_hit"]
     end_x = plan.course_end_x_m if plan.course_end_x_m is not None else -np.inf
-    return {"passed": float(hits == 0 and log["x_m"].max() >= end_x)}
+    out = {"passed": float(hits == 0 and log["x_m"].max() >= end_x)}
+    fitted = getattr(plan, "course_path", None)
+    if fitted is not None:
+        out.update(course_feasible=float(fitted.feasible), course_peak_ay_g=fitted.peak_ay_g)
+    return out
 
 
 def sine_with_dwell(log, plan) -> dict[str, float]:

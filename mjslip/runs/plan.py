@@ -19,6 +19,9 @@ import mujoco
 import numpy as np
 
 from mjslip import controllers, estimators
+from mjslip.errors import UserError
+from mjslip.protocols import course_path
+from mjslip.protocols.courses import CONE_RADIUS_M, Course
 from mjslip.protocols.path import Path
 from mjslip.protocols.scenario import Scenario
 from mjslip.protocols.steer import SteerSignal, multisine
@@ -78,6 +81,8 @@ class RunPlan:
     """(n, 2) cone positions, m."""
     course_end_x_m: float | None
     """x where the cone course ends (its last gate), m; None without a course."""
+    course_path: course_path.CoursePath | None
+    """The cone course's optimised path and its feasibility verdict; None without one."""
     start_pose: tuple[float, float, float]
     speed_profile: SpeedProfile
     steer: SteerSignal
@@ -122,12 +127,28 @@ def make_plan(scenario: Scenario, seed: int = 0, controller: str = "driver",
     ref = sc.reference
     excitation = (TorqueExcitation(ref.torque_rms_nm, sc.steer.bandwidth_hz, seed)
                   if ref.torque_rms_nm > 0 else None)
+    params = vehicle_params(world.model)
+    fitted = _course_path(sc, course, params)
+    path = fitted.path if fitted is not None else sc.reference_path()
+    start = tuple(float(v) for v in path.at(0.0)) if ref.kind == "path" else (0.0, 0.0, 0.0)
     return RunPlan(
         scenario=sc, seed=seed, controller=controller, estimator=estimator, world=world,
-        params=vehicle_params(world.model), centreline=sc.centreline(),
-        reference_path=sc.reference_path(),
+        params=params, centreline=sc.centreline(), reference_path=path,
         cones=np.asarray(course.cones, dtype=float).reshape(-1, 2),
-        course_end_x_m=course.end_x_m,
-        start_pose=sc.start_pose(), speed_profile=SpeedProfile.of(sc),
+        course_end_x_m=course.end_x_m, course_path=fitted,
+        start_pose=start, speed_profile=SpeedProfile.of(sc),
         steer=SteerSignal(sc.steer, amplitude, seed), torque_excitation=excitation,
         sine_with_dwell=sine, traffic=Traffic(sc))
+
+
+def _course_path(sc: Scenario, course: Course, params: VehicleParams):
+    """The optimised path through the scenario's cone course at its entry speed, or None."""
+    if not sc.follows_course():
+        return None
+    half_road = sc.road.lanes * sc.road.lane_width_m / 2
+    fitted = course_path.solve(course.cones, course.sides, CONE_RADIUS_M, sc.cones.margin_m,
+                               sc.speed_mps, params, sc.road.mu,
+                               (-half_road, half_road))
+    if fitted.path is None:
+        raise UserError(f"{sc.source}: cones ({sc.cones.layout}): {fitted.verdict}")
+    return fitted

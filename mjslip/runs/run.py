@@ -58,6 +58,12 @@ def summary(plan: RunPlan, episode: Episode) -> dict:
     protocol = {}
     if plan.sine_with_dwell is not None:
         protocol["sine_with_dwell"] = dataclasses.asdict(plan.sine_with_dwell)
+    if plan.course_path is not None:
+        fitted = plan.course_path
+        protocol["course_path"] = {"verdict": fitted.verdict, "feasible": fitted.feasible,
+                                   "peak_ay_g": fitted.peak_ay_g,
+                                   "peak_jerk_g_per_s": fitted.peak_jerk_g_per_s,
+                                   "margin_m": sc.cones.margin_m}
     scores = metrics.compute(episode.as_dict(), plan)
     return {
         "schema": SUMMARY_SCHEMA,

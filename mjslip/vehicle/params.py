@@ -287,22 +287,29 @@ def _set_track(axles: str):
     return apply
 
 
+def _static_sink_m(spec) -> float:
+    """How far the home pose puts the tyres into the road: the contact's static penetration
+    under the car's weight (an override keeps it, so the first tick already bears the load)."""
+    return float(spec.geom("fl_tyre").size[0] - spec.key("home").qpos[2]
+                 - spec.body("fl_knuckle").pos[2])
+
+
 def _set_wheel_radius(spec, value):
-    height = spec.key("home").qpos[2]
+    height, sink = spec.key("home").qpos[2], _static_sink_m(spec)
     for w in WHEELS:
         spec.geom(f"{w}_tyre").size = [value, 0, 0]
         visual = spec.geom(f"{w}_wheel_visual")
         visual.size = [value, visual.size[1], 0]
         body = spec.body(f"{w}_knuckle")
-        body.pos = [body.pos[0], body.pos[1], value - height]
+        body.pos = [body.pos[0], body.pos[1], value - height - sink]
 
 
 def _set_cg_height(spec, value):
     """Raise or lower the chassis so the whole car's centre of mass is at ``value``."""
-    radius = spec.geom("fl_tyre").size[0]
+    radius, sink = spec.geom("fl_tyre").size[0], _static_sink_m(spec)
     chassis = spec.body("chassis")
     unsprung = _unsprung_mass(spec)
-    z_chassis = (value * (chassis.mass + unsprung) - unsprung * radius) / chassis.mass
+    z_chassis = (value * (chassis.mass + unsprung) - unsprung * (radius - sink)) / chassis.mass
     # The body shell's underside is 0.30 m below the chassis origin.
     clearance = z_chassis - 0.30
     if clearance < 0.10:
@@ -316,7 +323,7 @@ def _set_cg_height(spec, value):
     chassis.pos = [0, 0, z_chassis]
     for w in WHEELS:
         body = spec.body(f"{w}_knuckle")
-        body.pos = [body.pos[0], body.pos[1], radius - z_chassis]
+        body.pos = [body.pos[0], body.pos[1], radius - z_chassis - sink]
 
 
 def _set_steer_max(spec, value):

@@ -1,5 +1,5 @@
-"""Checks shared by the slalom suites: a test module sets NAME, SPACING_M, WEAVE_M, GRID
-(``support.Case`` with the expected ``passed`` verdict) and imports these
+"""Checks shared by the slalom suites: a test module sets NAME, SPACING_M, EXPECT
+(grid label -> expected verdict) and GRID (``support.grid(NAME, EXPECT)``) and imports these
 (``from .slalom_checks import *``)."""
 
 from __future__ import annotations
@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 
 __all__ = ["slalom", "test_course_geometry", "test_log_is_finite", "test_expected_verdict",
-           "test_metrics_consistent", "test_whole_car_friction_circle",
-           "test_passing_run_weaves_and_holds_speed"]
+           "test_expectations_cover_the_grid", "test_metrics_consistent",
+           "test_whole_car_friction_circle", "test_passing_run_weaves_and_holds_speed"]
 
 CONES = 8
 
 
 @pytest.fixture(scope="module")
 def slalom(request):
-    """(name, spacing, weave) of the importing module's slalom."""
+    """(name, spacing) of the importing module's slalom."""
     m = request.module
-    return m.NAME, m.SPACING_M, m.WEAVE_M
+    return m.NAME, m.SPACING_M
 
 
 def cone_window(run, spacing_m):
@@ -29,16 +29,18 @@ def cone_window(run, spacing_m):
 
 
 def test_course_geometry(default_run, slalom):
-    """Eight cones on y = 0 at the spacing; the path passes cone i at +weave (i even) or -weave."""
-    _, spacing_m, weave_m = slalom
+    """Eight cones on y = 0 at the spacing; the optimised path passes cone i on the left
+    (i even) or the right, its centre of mass at least W + r + margin from the cone line."""
+    _, spacing_m = slalom
     plan = default_run.plan
     cones = plan.cones
     assert len(cones) == CONES
     assert np.allclose(np.diff(cones[:, 0]), spacing_m) and np.all(cones[:, 1] == 0.0)
     path = plan.reference_path
+    clear = plan.params.body_half_width_m + 0.15 + default_run.scenario.cones.margin_m
     for i, x in enumerate(cones[:, 0]):
         y = np.interp(x, path.x, path.y)
-        assert y == pytest.approx(weave_m * (1 if i % 2 == 0 else -1), abs=1e-6)
+        assert y * (1 if i % 2 == 0 else -1) >= clear - 1e-3, (i, y)
     # The course ends one spacing after the last cone.
     assert plan.course_end_x_m == pytest.approx(cones[-1, 0] + spacing_m)
 
@@ -49,6 +51,10 @@ def test_log_is_finite(grid_run, tools):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(request, tools):
+    tools.assert_expectations_cover_the_grid(request.module.NAME, request.module.EXPECT)
 
 
 def test_metrics_consistent(grid_run, tools, slalom):

@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from mjslip.protocols import scenario as scenario_mod
-from support import Case
+from support import grid
 
 NAME = "accel-steady"
-GRID = [Case(expect={"lost_control": 0.0}), Case(mu=0.6, expect={"lost_control": 0.0})]
+EXPECT = {"default": {"lost_control": False}, "mu0.6": {"lost_control": False}}
+GRID = grid(NAME, EXPECT)
 
 
 def phases(scenario):
@@ -98,3 +99,7 @@ def test_speed_override_does_not_scale_the_phases():
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)

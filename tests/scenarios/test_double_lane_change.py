@@ -8,12 +8,11 @@ lane's left edge, marked "check" there); the car in the right lane at the
 middle of each section; cones_hit recounted from the log and on synthetic
 logs; passed consistent; throttle released at the course.
 
-Grid and expected verdicts: 80, 60 and 50 km/h on mu 1 all FAIL, a known
-limitation of the reference path (``mjslip.protocols.courses``): it joins
-the lane centres with cosine blends flat at each section end, so the whole
-offset happens in the 13.5 m gap (peak curvature ~0.09 1/m, ~1.8 g at
-50 km/h): 2-10 cones are hit, where real saloons pass at 70-80 km/h. The
-optimised course path (a later issue) must turn these verdicts into passes.
+Grid and expected verdicts (the optimised course path, ``mjslip.protocols.course_path``;
+57/58 and 73 km/h are what ``mjslip limit`` finds): the default car passes at 50 and
+57 km/h and fails from 58 km/h (one cone: tracking error 0.106 m against the path's 0.05 m
+margin); at 60 km/h, issue 10's goal, the path with the body's sideslip asks 1.02 g (3 cones
+hit); at 80 km/h it spins. The bmw320i passes at 70 km/h (the goal) and up to 73 km/h.
 The entry speed is the scenario's (no curvature speed limit: ay_max_g = 100).
 """
 
@@ -25,12 +24,17 @@ import numpy as np
 import pytest
 
 from mjslip.runs import metrics as metrics_mod
-from support import Case, lane_sections
+from support import grid, lane_sections
 
 NAME = "double-lane-change"
-GRID = [Case(80.0, 1.0, expect={"passed": 0.0, "lost_control": 1.0}),
-        Case(60.0, 1.0, expect={"passed": 0.0, "lost_control": 0.0}),
-        Case(50.0, 1.0, expect={"passed": 0.0, "lost_control": 0.0})]
+EXPECT = {"80kmh-mu1": {"passed": False, "cones_hit": 12, "lost_control": True},
+          "60kmh-mu1": {"passed": False, "cones_hit": 3, "lost_control": False},
+          "58kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False},
+          "57kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "50kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "70kmh-mu1-bmw320i": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "73kmh-mu1-bmw320i": {"passed": True, "cones_hit": 0, "lost_control": False}}
+GRID = grid(NAME, EXPECT)
 
 # ISO 3888-2, as the reference notes give it.
 SECTION_LENGTHS_M = (12.0, 13.5, 11.0, 12.5, 12.0)
@@ -78,8 +82,16 @@ def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
 
 
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)
+
+
 def test_car_in_each_lane_at_section_middles(grid_run):
-    """At the middle of each coned section the centre of mass is inside that lane."""
+    """At the middle of each coned section the centre of mass is inside that lane (a point
+    expected to lose control is out of its lanes, and its verdict must say it failed)."""
+    if grid_run.case.expect["lost_control"]:
+        assert not grid_run.metrics["passed"]
+        return
     log = grid_run.log
     for x_start, x_end, centre, width in sections(grid_run.scenario):
         if centre is None:
@@ -145,7 +157,9 @@ def test_cones_hit_synthetic_straight_pass(default_run):
     sc = with_points(default_run, [(50.0, 0.0)])
     x = np.arange(0.0, 100.0, 0.1)
     through = metrics_mod.cones_hit(synthetic_log(x, 0.0, 0.0), sc)
-    assert through == {"cones_hit": 1.0}
+    assert through["cones_hit"] == 1.0
+    # Driving through its centre: the disc is inside the body by a radius plus a half width.
+    assert through["cone_margin_m"] == pytest.approx(-(p.body_half_width_m + 0.15))
     clear_y = p.body_half_width_m + 0.15 + 1.0
     for side in (1.0, -1.0):
         assert metrics_mod.cones_hit(synthetic_log(x, side * clear_y, 0.0), sc)["cones_hit"] == 0
@@ -179,4 +193,4 @@ def test_cones_hit_synthetic_uses_the_heading(default_run):
 def test_cones_hit_synthetic_no_cones(default_run):
     sc = with_points(default_run, [])
     log = synthetic_log(np.arange(0.0, 10.0, 1.0), 0.0, 0.0)
-    assert metrics_mod.cones_hit(log, sc) == {"cones_hit": 0.0}
+    assert metrics_mod.cones_hit(log, sc)["cones_hit"] == 0.0

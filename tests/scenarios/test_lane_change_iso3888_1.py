@@ -7,10 +7,9 @@ lane offset 3.5 m between centres; the offset and lengths are marked
 "check" there); the car in the right lane at the middle of each coned
 section; cones_hit recounted from the log; passed consistent; speed held.
 
-Grid and expected verdicts: at 60 km/h the course is passed on mu 1.0 and
-0.8. At 80 km/h it fails on both: the reference path's cosine blends (peak
-curvature 0.028 1/m at the knots) ask ~1.4 g, more than the road gives,
-and exit-lane cones are hit.
+Grid and expected verdicts: passed at 60 and 80 km/h on mu 1.0 and 0.8 (at 80 km/h the
+optimised path asks 0.37 g; issue 10's goal), and up to 88 km/h on mu 1 (``mjslip limit``),
+failed at 89 km/h (one cone).
 """
 
 from __future__ import annotations
@@ -18,13 +17,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from support import Case, lane_sections
+from support import grid, lane_sections
 
 NAME = "lane-change-iso3888-1"
-GRID = [Case(60.0, 1.0, expect={"passed": 1.0, "lost_control": 0.0}),
-        Case(60.0, 0.8, expect={"passed": 1.0, "lost_control": 0.0}),
-        Case(80.0, 1.0, expect={"passed": 0.0, "lost_control": 0.0}),
-        Case(80.0, 0.8, expect={"passed": 0.0, "lost_control": 0.0})]
+EXPECT = {"60kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "60kmh-mu0.8": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "80kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "80kmh-mu0.8": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "88kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "89kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False}}
+GRID = grid(NAME, EXPECT)
 
 # ISO 3888-1, as the reference notes give it: (length m, lane centre m or None = free, width).
 SECTION_LENGTHS_M = (15.0, 30.0, 25.0, 25.0, 15.0)
@@ -66,6 +68,10 @@ def test_log_is_finite(grid_run, tools):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)
 
 
 def test_car_in_each_lane_at_section_middles(grid_run):

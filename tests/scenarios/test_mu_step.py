@@ -8,13 +8,14 @@ acceleration falls to what mu 0.3 allows.
 
 from __future__ import annotations
 
-from support import Case
+from support import grid
 
 import numpy as np
 import pytest
 
-GRID = [Case(expect={"lost_control": 0.0})]
 NAME = "mu-step"
+EXPECT = {"default": {"lost_control": False}}
+GRID = grid(NAME, EXPECT)
 G = 9.81
 
 
@@ -92,3 +93,7 @@ def test_logged_forces_within_the_friction_limit_on_every_tick(default_run, tool
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)

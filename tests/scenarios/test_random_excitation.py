@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from support import Case
+from support import grid
 
 NAME = "random-excitation"
-GRID = [Case(seed=0, label="seed0", expect={"lost_control": 0.0}),
-        Case(seed=1, label="seed1", expect={"lost_control": 0.0})]
+EXPECT = {"seed0": {"lost_control": False}, "seed1": {"lost_control": False}}
+GRID = grid(NAME, EXPECT)
 
 
 def power_spectrum(signal, dt):
@@ -86,3 +86,7 @@ def test_same_seed_is_identical(tools):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)

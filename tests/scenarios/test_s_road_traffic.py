@@ -19,11 +19,12 @@ import pytest
 
 from mjslip.protocols.traffic import Traffic, boxes_overlap
 from mjslip.runs import metrics as metrics_mod
-from support import Case
+from support import grid
 
 NAME = "s-road-traffic"
-GRID = [Case(80.0, 1.0, expect={"collisions": 0.0, "lost_control": 0.0}),
-        Case(80.0, 0.8, expect={"collisions": 0.0, "lost_control": 0.0})]
+EXPECT = {"80kmh-mu1": {"collisions": 0, "lost_control": False},
+          "80kmh-mu0.8": {"collisions": 0, "lost_control": False}}
+GRID = grid(NAME, EXPECT)
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +44,10 @@ def test_log_is_finite(grid_run, tools):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)
 
 
 def test_min_centre_distance(grid_run):

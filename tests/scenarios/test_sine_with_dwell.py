@@ -3,8 +3,9 @@
 Checked: A (the road-wheel angle giving 0.3 g in the 13.5 deg/s slowly
 increasing steer) against the linear estimates; the steering programme
 against the standard's definition (0.7 Hz, 500 ms dwell at the second
-peak, COS); the FMVSS metrics on hand-computed synthetic logs; throttle
-released.
+peak, COS); BOS and COS (S7.11.6) measured from steering-wheel traces
+with closed-form answers and from the runs' logged command; the FMVSS
+metrics on hand-computed synthetic logs; throttle released.
 
 Grid and expected verdicts: the car has no ESC. At 80 km/h and 5 A (the
 scenario's default) it spins (yaw-rate ratio ~0.7, |beta| ~0.3 rad) and
@@ -20,16 +21,17 @@ import numpy as np
 import pytest
 
 from mjslip.runs import fmvss126
-from support import Case, single_track_model
+from support import Case, grid, single_track_model
 
 NAME = "sine-with-dwell"
 G = 9.81
 
 DEFAULT = Case(80.0, 1.0)
-SMALL = Case(80.0, 1.0, ("steer.amplitude_a=1.5",), expect={"passed": 1.0, "lost_control": 0.0},
-             label="80kmh-1.5A")
-GRID = [Case(80.0, 1.0, expect={"passed": 0.0, "lost_control": 0.0}, label="80kmh-5A"), SMALL,
-        Case(60.0, 1.0, expect={"passed": 1.0, "lost_control": 0.0}, label="60kmh-5A")]
+EXPECT = {"80kmh-5A": {"passed": False, "lost_control": False},  # passed: FMVSS 126 S5.2
+          "80kmh-1.5A": {"passed": True, "lost_control": False},
+          "60kmh-5A": {"passed": True, "lost_control": False}}
+GRID = grid(NAME, EXPECT)
+SMALL = next(c for c in GRID if c.label == "80kmh-1.5A")
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +41,10 @@ def small_run(tools):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)
 
 
 def fmvss_angle(tau_s: np.ndarray, amplitude: float, f_hz: float, dwell_s: float) -> np.ndarray:
@@ -155,36 +161,164 @@ def test_throttle_released(grid_run):
     assert v.max() <= v[0] + 0.05
 
 
+# --- FMVSS timing (S7.11.6) ------------------------------------------------------------------
+
+F_HZ, DWELL_S, RATIO = 0.7, 0.5, 16.0
+
+
+def swa_trace(t0: float, amplitude_deg: float, t_end: float = 8.0):
+    """A sine-with-dwell steering-wheel angle from the standard, at 100 Hz, starting at t0;
+    with its closed-form BOS (5 deg) and COS (return to zero after the dwell)."""
+    t = np.round(np.arange(0.0, t_end, 0.01), 10)
+    swa = fmvss_angle(t - t0, amplitude_deg, F_HZ, DWELL_S)
+    bos = t0 + np.arcsin(5.0 / abs(amplitude_deg)) / (2 * np.pi * F_HZ)
+    return t, swa, bos, t0 + 1 / F_HZ + DWELL_S
+
+
+@pytest.mark.parametrize("t0", [1.0, 1.2345, 2.0071])
+@pytest.mark.parametrize("amplitude_deg", [5.5, 30.0, 110.0, -110.0, 270.0])
+def test_timing_recovers_the_closed_form(t0, amplitude_deg):
+    t, swa, bos, cos = swa_trace(t0, amplitude_deg)
+    got_bos, got_cos = fmvss126.steer_timing(t, swa)
+    assert got_bos == pytest.approx(bos, abs=1e-3)
+    assert got_cos == pytest.approx(cos, abs=1e-3)
+
+
+def test_timing_ignores_an_offset_and_noise_below_5_deg():
+    """A wheel held off centre with noise (up to 4.5 deg, crossing zero) before the steer
+    moves neither BOS nor COS."""
+    t, swa, bos, cos = swa_trace(1.2345, 60.0)
+    before = t < 1.2345
+    noise = np.random.default_rng(7).uniform(-3.0, 3.0, before.sum())
+    swa = np.where(before, 0.0, swa)
+    swa[before] = 1.5 + noise
+    assert np.abs(swa[before]).max() < 5.0 and (swa[before] < 0).any()
+    got_bos, got_cos = fmvss126.steer_timing(t, swa)
+    assert got_bos == pytest.approx(bos, abs=1e-3)
+    assert got_cos == pytest.approx(cos, abs=1e-3)
+
+
+def synthetic_log(t: np.ndarray, swa_deg: np.ndarray) -> dict[str, np.ndarray]:
+    """A log with the trace as its command (SWA / RATIO) and the car at rest, heading 0."""
+    zero = np.zeros_like(t)
+    return {"t_s": t, "steer_cmd_rad": np.radians(swa_deg) / RATIO, "yaw_rate_radps": zero,
+            "x_m": zero, "y_m": zero, "yaw_rad": zero}
+
+
+def sine_protocol(amplitude_a: float) -> fmvss126.SineWithDwell:
+    return fmvss126.SineWithDwell(a_rad=0.05, amplitude_rad=0.05 * amplitude_a,
+                                  amplitude_a=amplitude_a, bos_s=1.0,
+                                  cos_s=1.0 + 1 / F_HZ + DWELL_S, steering_ratio=RATIO)
+
+
+@pytest.mark.parametrize("swa", [lambda t: fmvss_angle(t - 1.0, 4.9, F_HZ, DWELL_S),
+                                 lambda t: np.zeros_like(t)], ids=["4.9deg", "zero"])
+def test_a_trace_below_5_deg_has_no_timing(swa):
+    """No BOS, so no COS and no metric: NaN, and the run does not pass."""
+    t = np.round(np.arange(0.0, 8.0, 0.01), 10)
+    assert all(np.isnan(fmvss126.steer_timing(t, swa(t))))
+    m = fmvss126.metrics(synthetic_log(t, swa(t)), sine_protocol(1.5))
+    for key in ("bos_s", "cos_s", "yaw_rate_ratio_1_00s", "yaw_rate_ratio_1_75s",
+                "lateral_displacement_1_07s_m"):
+        assert np.isnan(m[key]), key
+    assert m["passed"] == 0.0
+
+
+def test_a_step_has_bos_but_no_cos():
+    """A steer that never changes sign never completes: COS NaN, the run does not pass."""
+    t = np.round(np.arange(0.0, 8.0, 0.01), 10)
+    swa = np.where(t >= 1.0, 40.0 * np.minimum(t - 1.0, 0.5) / 0.5, 0.0)
+    bos, cos = fmvss126.steer_timing(t, swa)
+    assert bos == pytest.approx(1.0 + 0.5 * 5 / 40, abs=1e-9) and np.isnan(cos)
+    assert fmvss126.metrics(synthetic_log(t, swa), sine_protocol(1.5))["passed"] == 0.0
+
+
+@pytest.mark.parametrize("across_rad", [0.0, 0.1, -0.2])
+def test_displacement_on_a_straight_line_from_the_heading_at_bos(across_rad):
+    """A straight line at 20 m/s, at across_rad from the heading at BOS, while the heading
+    turns at 0.5 rad/s through +-pi (the logged yaw wraps just after BOS): the displacement
+    is 20 x 1.07 x sin(across_rad), from the heading and position interpolated at BOS."""
+    t, swa, bos, _ = swa_trace(1.2345, 60.0)
+    heading = np.pi - 0.001 + 0.5 * (t - bos)
+    log = synthetic_log(t, swa)
+    log["yaw_rad"] = np.arctan2(np.sin(heading), np.cos(heading))
+    course = np.pi - 0.001 + across_rad
+    log["x_m"] = 5.0 + 20.0 * np.cos(course) * (t - bos)
+    log["y_m"] = -3.0 + 20.0 * np.sin(course) * (t - bos)
+    m = fmvss126.metrics(log, sine_protocol(5.0))
+    assert m["bos_s"] == pytest.approx(bos, abs=1e-3)
+    # The heading at the measured BOS is pi - 0.001 + 0.5 (BOS error): well under 1e-3 rad.
+    expected = 20.0 * 1.07 * np.sin(across_rad + 0.5 * (bos - m["bos_s"]))
+    assert m["lateral_displacement_1_07s_m"] == pytest.approx(expected, abs=1e-9)
+    assert m["lateral_displacement_1_07s_m"] == pytest.approx(20 * 1.07 * np.sin(across_rad),
+                                                               abs=2e-3)
+
+
+def test_timing_of_the_runs_against_the_programme(grid_run):
+    """Measured from the logged command: BOS is later than the programme's start by the
+    closed-form asin(5 deg / amplitude) / (2 pi f); COS is the programme's completion."""
+    sc, m, p = grid_run.scenario, grid_run.metrics, grid_run.params
+    st, sine = sc.steer, grid_run.plan.sine_with_dwell
+    amplitude_deg = np.degrees(sine.amplitude_rad * p.steering_ratio)
+    offset = np.arcsin(5.0 / amplitude_deg) / (2 * np.pi * st.frequency_hz)
+    assert 0 < offset < 0.05
+    assert m["bos_s"] - st.start_s == pytest.approx(offset, abs=1e-4)
+    assert m["cos_s"] == pytest.approx(st.completion_s(), abs=1e-4)
+    assert sine.steering_ratio == p.steering_ratio
+    assert m["a_rad"] == sine.a_rad
+    assert m["a_swa_deg"] == pytest.approx(np.degrees(sine.a_rad * p.steering_ratio), rel=1e-12)
+
+
+def test_summary_stores_a_and_the_timing_recomputes_from_the_log(default_run):
+    """summary.json holds A (road wheel and steering wheel) and the steering ratio; BOS and
+    COS follow from the log's command and that ratio alone."""
+    from mjslip.runs import run as run_mod
+    summary = run_mod.summary(default_run.plan, default_run.episode)
+    sine = summary["protocol"]["sine_with_dwell"]
+    assert sine["a_rad"] == default_run.plan.sine_with_dwell.a_rad > 0
+    assert sine["a_swa_deg"] == pytest.approx(np.degrees(sine["a_rad"] * sine["steering_ratio"]))
+    assert summary["metrics"]["a_swa_deg"] == sine["a_swa_deg"]
+    ratio = summary["vehicle"]["steering_ratio"]
+    assert ratio == sine["steering_ratio"]
+    log = default_run.log
+    bos, cos = fmvss126.steer_timing(log["t_s"], np.degrees(log["steer_cmd_rad"] * ratio))
+    assert (bos, cos) == (summary["metrics"]["bos_s"], summary["metrics"]["cos_s"])
+
+
 # --- FMVSS metrics ---------------------------------------------------------------------------
 
 def synthetic_sine_run(amplitude_a: float):
-    """A hand-made log: BOS 1 s, 0.7 Hz, 0.5 s dwell (COS = 1 + 1/0.7 + 0.5 s); the yaw rate's
-    dwell lobe peaks at -0.4 rad/s at t = 2 s and decays as exp(-(t - 2) / 1 s); the centre of
-    mass moves along x at 20 m/s with y = 0.5 (t - BOS)^2, heading 0 at BOS."""
-    t = np.round(np.arange(0.0, 8.0, 0.01), 10)
-    bos, cos = 1.0, 1.0 + 1 / 0.7 + 0.5
+    """A hand-made log: the sine with dwell from 1 s (0.7 Hz, 0.5 s dwell, A 0.05 rad, steering
+    ratio 16; BOS and COS from the closed form); the yaw rate's dwell lobe peaks at -0.4 rad/s
+    at t = 2 s and decays as exp(-(t - 2) / 1 s); the centre of mass moves along x at 20 m/s
+    with y = 0.5 (t - BOS)^2, heading 0 at BOS."""
+    sine = sine_protocol(amplitude_a)
+    t, swa, bos, cos = swa_trace(1.0, np.degrees(sine.amplitude_rad * RATIO))
     r = np.where(t < 2.0, -0.4 * np.exp(-((t - 2.0) / 0.2) ** 2), -0.4 * np.exp(-(t - 2.0)))
     r = np.where(t < bos, 0.0, r)
-    log = {"t_s": t, "yaw_rate_radps": r, "x_m": 20.0 * t,
-           "y_m": np.where(t > bos, 0.5 * (t - bos) ** 2, 0.0), "yaw_rad": np.zeros_like(t)}
-    sine = fmvss126.SineWithDwell(a_rad=0.05, amplitude_rad=0.05 * amplitude_a,
-                                  amplitude_a=amplitude_a, bos_s=bos, cos_s=cos)
+    log = synthetic_log(t, swa)
+    log.update({"yaw_rate_radps": r, "x_m": 20.0 * t,
+                "y_m": np.where(t > bos, 0.5 * (t - bos) ** 2, 0.0)})
     return log, sine, cos
 
 
 @pytest.mark.parametrize("amplitude_a, passed", [(5.0, 0.0), (1.5, 1.0)])
 def test_metrics_on_a_hand_computed_log(amplitude_a, passed):
     """Peak -0.4 rad/s; ratios exp(-(COS + 1.00 - 2)) and exp(-(COS + 1.75 - 2)) (0.145 and
-    0.069: both within 0.35 and 0.20); displacement 0.5 x 1.07^2 = 0.572 m, below the 1.83 m
-    that 5 A requires: 5 A fails, 1.5 A (no displacement required) passes."""
+    0.069: both within 0.35 and 0.20); displacement 0.5 x 1.07^2 = 0.572 m (to the
+    interpolation of y between ticks), below the 1.83 m that 5 A requires: 5 A fails,
+    1.5 A (no displacement required) passes."""
     log, sine, cos = synthetic_sine_run(amplitude_a)
     m = fmvss126.metrics(log, sine)
+    assert m["cos_s"] == pytest.approx(cos, abs=1e-3)
     assert m["yaw_rate_peak_radps"] == pytest.approx(-0.4, abs=1e-12)
     assert m["yaw_rate_ratio_1_00s"] == pytest.approx(np.exp(-(cos + 1.0 - 2.0)), rel=1e-3)
     assert m["yaw_rate_ratio_1_75s"] == pytest.approx(np.exp(-(cos + 1.75 - 2.0)), rel=1e-3)
-    assert m["lateral_displacement_1_07s_m"] == pytest.approx(0.5 * 1.07 ** 2, rel=1e-9)
+    assert m["lateral_displacement_1_07s_m"] == pytest.approx(0.5 * 1.07 ** 2, abs=1e-4)
     assert m["passed"] == passed
     assert m["steer_amplitude_rad"] == sine.amplitude_rad
+    assert m["a_rad"] == 0.05
+    assert m["a_swa_deg"] == pytest.approx(np.degrees(0.05 * RATIO), rel=1e-12)
 
 
 def test_metrics_fail_on_a_slow_yaw_decay():

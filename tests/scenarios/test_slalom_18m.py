@@ -1,31 +1,30 @@
 """slalom-18m: eight cones 18 m apart, constant speed, path follower (seed 001 training data).
 
-Grid and expected verdicts: 60 km/h on mu 1.0 passes with ideal sensors
-and actuators (``sim.timing.ideal``) and FAILS by a hair with a production
-car's timing (2 cones touched, no loss of control): the cosine weave leaves
-the body's corners a few centimetres from the cones, which 10-15 ms of pose
-and IMU latency use up (the optimised course paths of a later issue must
-make room). 60 km/h on mu 0.8 and both 80 km/h points fail (the car spins,
-2-3 cones hit): the weave's knot curvature is 0.046 1/m, i.e. 2.3 g at
-80 km/h and 1.3 g at 60 km/h, more than mu 0.8 gives. Honest failures of a
-driver without slip control on this soft-tyred car; the metrics must report
-them consistently.
+Grid and expected verdicts (the optimised course path, ``mjslip.protocols.course_path``):
+the default car passes up to 58 km/h on mu 1 (``mjslip limit``) and touches one cone from
+59 km/h, in control (the path asks 0.8 g at 60 km/h, the car's steady limit is 0.88 g, and
+the driver tracks it to about 0.2 m there); with ideal sensors and actuators
+(``sim.timing.ideal``) 60 km/h still touches one. 60 km/h on mu 0.8 and both 80 km/h points
+spin (the path asks 0.8 g at 60 km/h and 1.4 g at 80 km/h). Honest failures of a driver
+without slip control on this soft-tyred car; the metrics must report them consistently.
 """
 
 from __future__ import annotations
 
-from support import Case
+from support import Case, grid
 
 NAME = "slalom-18m"
 SPACING_M = 18.0
-WEAVE_M = 1.5
 DEFAULT = Case(60.0, 1.0)
-IDEAL = ("sim.timing.ideal=true",)
-GRID = [Case(60.0, 1.0, IDEAL, expect={"passed": 1.0, "lost_control": 0.0}, label="60kmh-mu1-ideal"),
-        Case(60.0, 1.0, expect={"passed": 0.0, "lost_control": 0.0}),
-        Case(60.0, 0.8, expect={"passed": 0.0, "lost_control": 1.0}),
-        Case(80.0, 1.0, expect={"passed": 0.0, "lost_control": 1.0}),
-        Case(80.0, 0.8, expect={"passed": 0.0, "lost_control": 1.0})]
+# 60kmh-mu1-ideal: with sim.timing.ideal (no sensor or actuator latency).
+EXPECT = {"60kmh-mu1-ideal": {"passed": False, "cones_hit": 1, "lost_control": False},
+          "60kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False},
+          "60kmh-mu0.8": {"passed": False, "cones_hit": 2, "lost_control": True},
+          "80kmh-mu1": {"passed": False, "cones_hit": 4, "lost_control": True},
+          "80kmh-mu0.8": {"passed": False, "cones_hit": 2, "lost_control": True},
+          "58kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "59kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False}}
+GRID = grid(NAME, EXPECT)
 
 from .slalom_checks import *  # noqa: E402,F401,F403  (the shared slalom checks)
 

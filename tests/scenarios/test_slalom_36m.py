@@ -1,23 +1,26 @@
 """slalom-36m: eight cones 36 m apart, constant speed, path follower (seed 001 training data).
 
-Grid and expected verdicts: 60 and 80 km/h on mu 0.8 and 1.0 all pass
-(the weave asks 0.6 g at most at 80 km/h).
+Grid and expected verdicts: 60 and 80 km/h on mu 0.8 and 1.0 all pass (the optimised
+path asks 0.38 g at 80 km/h); on mu 1 it passes up to 102 km/h and fails at 103 km/h (one
+cone), as ``mjslip limit`` finds.
 """
 
 from __future__ import annotations
 
 import pytest
 
-from support import Case
+from support import Case, grid
 
 NAME = "slalom-36m"
 SPACING_M = 36.0
-WEAVE_M = 2.0
 DEFAULT = Case(60.0, 1.0)
-GRID = [Case(60.0, 1.0, expect={"passed": 1.0, "lost_control": 0.0}),
-        Case(60.0, 0.8, expect={"passed": 1.0, "lost_control": 0.0}),
-        Case(80.0, 1.0, expect={"passed": 1.0, "lost_control": 0.0}),
-        Case(80.0, 0.8, expect={"passed": 1.0, "lost_control": 0.0})]
+EXPECT = {"60kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "60kmh-mu0.8": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "80kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "80kmh-mu0.8": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "102kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "103kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False}}
+GRID = grid(NAME, EXPECT)
 
 from .slalom_checks import *  # noqa: E402,F401,F403  (the shared slalom checks)
 

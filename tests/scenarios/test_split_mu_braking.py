@@ -17,12 +17,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from support import Case
+from support import grid
 
 NAME = "split-mu-braking"
 G = 9.81
-GRID = [Case(mu=1.0, label="80kmh-mu1-0.3", expect={"lost_control": 1.0}),
-        Case(mu=0.8, label="80kmh-mu0.8-0.3", expect={"lost_control": 1.0})]
+EXPECT = {"80kmh-mu1-0.3": {"lost_control": True}, "80kmh-mu0.8-0.3": {"lost_control": True}}
+GRID = grid(NAME, EXPECT)
 
 
 def brake_start(run):
@@ -118,3 +118,7 @@ def test_logged_forces_within_the_friction_limit_on_every_tick(grid_run, tools):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)

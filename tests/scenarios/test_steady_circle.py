@@ -11,7 +11,7 @@ than one lap.
 
 from __future__ import annotations
 
-from support import Case
+from support import grid
 
 import types
 
@@ -20,8 +20,9 @@ import pytest
 
 from mjslip.runs import metrics as metrics_mod
 
-GRID = [Case(expect={"lost_control": 0.0})]
 NAME = "steady-circle"
+EXPECT = {"default": {"lost_control": False}}
+GRID = grid(NAME, EXPECT)
 G = 9.81
 RADIUS_M = 100.0
 
@@ -117,3 +118,7 @@ def test_understeer_gradient_against_the_geometric_radius(default_run):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)

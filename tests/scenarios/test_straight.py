@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 
 from mjslip.runs import metrics as metrics_mod
-from support import Case, single_track_model
+from support import grid, single_track_model
 
-GRID = [Case(expect={"lost_control": 0.0})]
 NAME = "straight"
+EXPECT = {"default": {"lost_control": False}}
+GRID = grid(NAME, EXPECT)
 
 
 def test_log_is_finite(default_run, tools):
@@ -141,3 +142,7 @@ def test_no_steer_drives_straight(tools):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)

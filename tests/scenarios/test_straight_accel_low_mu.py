@@ -14,10 +14,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from support import Case
+from support import grid
 
 NAME = "straight-accel-low-mu"
-GRID = [Case(label="mu0.3", expect={"lost_control": 0.0})]
+EXPECT = {"mu0.3": {"lost_control": False}}
+GRID = grid(NAME, EXPECT)
 G = 9.81
 
 
@@ -94,3 +95,7 @@ def test_speed_rises_steadily_and_straight(grid_run):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)

@@ -27,10 +27,11 @@ import math
 import numpy as np
 import pytest
 
-from support import Case
+from support import grid
 
 NAME = "straight-braking"
-GRID = [Case(mu=mu, expect={"lost_control": 0.0}) for mu in (0.3, 0.8, 1.0)]
+EXPECT = {label: {"lost_control": False} for label in ("mu0.3", "mu0.8", "mu1")}
+GRID = grid(NAME, EXPECT)
 G = 9.81
 
 
@@ -98,3 +99,7 @@ def test_held_at_rest_after_the_stop(grid_run, tools):
 
 def test_expected_verdict(grid_run, tools):
     tools.assert_verdict(grid_run)
+
+
+def test_expectations_cover_the_grid(tools):
+    tools.assert_expectations_cover_the_grid(NAME, EXPECT)

@@ -1,0 +1,132 @@
+"""The highest entry speed at which the driver passes a cone course: ``mjslip limit``.
+
+A run passes when no cone is hit, the course is completed and control is never lost
+(``metrics.course_passed``, ``metrics.lost_control``); a run that leaves the pad or
+diverges fails as lost control. The entry speed rises from ``LOW_KMH`` in steps of
+``STEP_KMH`` to the first failure, then is bisected on whole km/h between the last pass and
+it: the result is the highest speed below the first failure, and passing is assumed monotone
+in between (near the limit a run one km/h slower can still fail on a single cone: every
+speed tried is reported, so a non-monotone boundary shows). Each run is the real simulation with the scenario's own
+settings (its duration stretched where a slow run needs longer to finish the course),
+the default driver and seed 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mjslip.errors import SimulationDiverged, UserError
+from mjslip.protocols import scenario as scenario_mod
+from mjslip.runs import metrics, run
+from mjslip.runs.plan import make_plan
+
+LOW_KMH = 30
+HIGH_KMH = 140
+STEP_KMH = 10
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    speed_kmh: int
+    passed: bool
+    cones_hit: int
+    """-1: the run diverged (left the pad), so no cone count."""
+    lost_control: bool
+    tracking_error_m: float
+    cone_margin_m: float
+    path_peak_ay_g: float
+    path_feasible: bool
+
+
+@dataclasses.dataclass(frozen=True)
+class Limit:
+    scenario: str
+    vehicle: str
+    mu: float
+    highest_pass_kmh: int | None
+    """None: it failed at ``LOW_KMH`` already."""
+    lowest_fail_kmh: int | None
+    """The first failing speed above it; None: it passed at ``HIGH_KMH``."""
+    trials: tuple[Trial, ...]
+
+    def at(self, speed_kmh: int | None) -> Trial | None:
+        return next((t for t in self.trials if t.speed_kmh == speed_kmh), None)
+
+
+def trial(name: str, speed_kmh: int, mu: float, vehicle: str | None = None,
+          sets: tuple[str, ...] = ()) -> Trial:
+    sc = scenario_mod.load(name, speed_kmh=float(speed_kmh), mu=mu, sets=list(sets),
+                           vehicle=vehicle)
+    if "passed" not in sc.metrics or not sc.follows_course():
+        raise UserError(f"limit: {name} is not a cone course driven on its path "
+                                     "(it has no 'passed' metric or no course layout)")
+    plan = make_plan(sc, 0)
+    # Slow runs need longer to reach the course's end (and 3 s beyond it).
+    needed = (plan.course_end_x_m - plan.start_pose[0]) / sc.speed_mps + 3.0
+    if needed > sc.duration_s:
+        plan = make_plan(dataclasses.replace(sc, duration_s=needed), 0)
+    fitted = plan.course_path
+    try:
+        log = run.simulate(plan).as_dict()
+    except SimulationDiverged:  # off the pad or blown up: control was lost
+        return Trial(int(speed_kmh), False, -1, True, np.nan, np.nan, fitted.peak_ay_g,
+                     fitted.feasible)
+    m = metrics.compute(log, plan)
+    m.update(metrics.lateral_deviation(log, plan))
+    return Trial(int(speed_kmh), bool(m["passed"]) and not m["lost_control"],
+                 int(m["cones_hit"]), bool(m["lost_control"]), m["tracking_error_m"],
+                 m["cone_margin_m"], fitted.peak_ay_g, fitted.feasible)
+
+
+def find(name: str, mu: float, vehicle: str | None = None, sets: tuple[str, ...] = (),
+         on_trial=None) -> Limit:
+    """Bisect the entry speed (module doc); ``on_trial(trial)`` is told of every run."""
+    trials: dict[int, Trial] = {}
+
+    def passes(speed: int) -> bool:
+        if speed not in trials:
+            trials[speed] = trial(name, speed, mu, vehicle, sets)
+            if on_trial is not None:
+                on_trial(trials[speed])
+        return trials[speed].passed
+
+    sc = scenario_mod.load(name, mu=mu, sets=list(sets), vehicle=vehicle)
+    best, fail = highest_passing(passes)
+    return Limit(name, sc.vehicle, mu, best, fail,
+                 tuple(trials[k] for k in sorted(trials)))
+
+
+def highest_passing(passes) -> tuple[int | None, int | None]:
+    """(highest passing speed, first failing speed above it) of ``passes(speed_kmh) -> bool``:
+    steps of ``STEP_KMH`` from ``LOW_KMH`` to the first failure, then bisection (module doc).
+    None for the first: it fails at ``LOW_KMH``; for the second: it passes at ``HIGH_KMH``."""
+    best, fail = None, None
+    for speed in range(LOW_KMH, HIGH_KMH + 1, STEP_KMH):
+        if not passes(speed):
+            fail = speed
+            break
+        best = speed
+    if best is None or fail is None:
+        return best, fail
+    lo, hi = best, fail
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if passes(mid) else (lo, mid)
+    return lo, hi
+
+
+def markdown(rows: list[Limit]) -> str:
+    """The README's table."""
+    out = ["| course | vehicle | mu | highest pass, km/h | first fail above, km/h | "
+           "path ay at the limit, g | tracking error, m | cone margin, m |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        t = r.at(r.highest_pass_kmh)
+        tail = (f"{t.path_peak_ay_g:.2f} | {t.tracking_error_m:.3f} | {t.cone_margin_m:+.3f}"
+                if t is not None else "- | - | -")
+        best = "none" if r.highest_pass_kmh is None else str(r.highest_pass_kmh)
+        fail = f">{HIGH_KMH}" if r.lowest_fail_kmh is None else str(r.lowest_fail_kmh)
+        out.append(f"| `{r.scenario}` | {r.vehicle} | {r.mu:g} | {best} | {fail} | {tail} |")
+    return "\n".join(out)
