@@ -63,8 +63,8 @@ def data(quick):
 
 # --- The quick protocol's report ----------------------------------------------------------
 
-FIGURES = ["lane_change_80.png", "lane_change_100.png", "double_lane_change_80.png",
-           "double_lane_change_100.png", "s_road_60.png", "s_road_80.png", "s_road_100.png",
+FIGURES = ["lane_change_80.png", "lane_change_100.png", "double_lane_change_50.png",
+           "double_lane_change_55.png", "s_road_60.png", "s_road_80.png", "s_road_100.png",
            "turns_90_80.png", "regression_NN1.png", "regression_NN2.png", "regression_NN3.png",
            "mse_per_epoch.png", "ay_distribution.png"]
 SECTIONS = ["## Goals", "## Datasets", "## Tables I and II", "## Table III",

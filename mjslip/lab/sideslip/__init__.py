@@ -29,6 +29,8 @@ from mjslip.lab.sideslip import figures, protocol, report
 from mjslip.lab.sideslip.protocol import DATASETS, FULL, QUICK, say
 
 FIGURE_LABELS = {"lane": ("NN1", "NN2"), "compare": ("NN1", "NN3", "ekf", "ekf-nn")}
+LANE_FIGURE_SPEEDS = (80, 100)
+"""Seed 001's Figs. 4-5: the ISO 3888-1 lane change at 80 and 100 km/h (training episodes)."""
 
 
 def run(out: str | Path, quick: bool = False, vehicle: str | None = None,
@@ -163,12 +165,13 @@ def _figures(fig_dir: Path, grid, seed, train, test, trained, series) -> list[tu
             out.append((f"{scenario}, {speed:g} km/h, mu {mu:g}", ep, curves))
         return out
 
-    for speed in grid.dlc_speeds:
+    for speed in LANE_FIGURE_SPEEDS:
         name = figures.beta_over_time(
             fig_dir / f"lane_change_{speed:g}.png",
             f"ISO 3888-1 lane change at {speed:g} km/h: NN1 and NN2 (seed 001, Figs. 4-5)",
             panels("lane-change-iso3888-1", speed, FIGURE_LABELS["lane"]))
         shown.append((f"Lane change (ISO 3888-1), {speed:g} km/h, NN1 and NN2 (seed 001 Figs. 4-5)", name))
+    for speed in grid.dlc_speeds:
         name = figures.beta_over_time(
             fig_dir / f"double_lane_change_{speed:g}.png",
             f"ISO 3888-2 obstacle avoidance at {speed:g} km/h (a harder test)",
@@ -247,10 +250,10 @@ def _markdown(t: dict, grid, shown, quick: bool) -> str:
                      + ", ".join(f"{k} {v}" for k, v in rows.items()))
     lines += ["", "Episodes left out because the car lost control (|beta| > 30 deg, or heading "
               "more than 90 deg off the path), over all seeds and frictions; the ids are in "
-              "`tables.json`. The slaloms' cones ask for a lateral acceleration of "
-              "A (pi v / s)^2 at the apexes (A the weave, s the spacing): 1.3 g for the 18 m "
-              "slalom already at 60 km/h, 0.43 / 0.77 / 1.2 g for the 36 m slalom at 60 / 80 / "
-              "100 km/h, so the driver cannot follow them beyond the tyres' grip and spins. "
+              "`tables.json`. Beyond the speeds `mjslip limit` finds for the cone courses "
+              "(on mu 1: the 18 m slalom 58 km/h, the 36 m slalom 102 km/h, ISO 3888-1 "
+              "88 km/h, for this car), their optimised paths ask more lateral acceleration "
+              "than the tyres give and the driver, who has no stability control, spins. "
               "Seed 001 drove these grids in CarMaker and reports no such loss.", "",
               "| scenario | km/h: lost / run |", "|---|---|"]
     for scenario, by_speed in t["lost_by_speed"].items():

@@ -61,11 +61,14 @@ class Grid:
     tyre_stride: int
 
 
+# ISO 3888-2 at speeds the car can drive (``mjslip limit``: 51-57 km/h on mu 0.6-1.0): at
+# seed 001's 80-100 km/h its optimised path asks 1.5-2.3 g and the car spins in every cell,
+# which leaves nothing to score.
 FULL = Grid(train_speeds=(60, 70, 80, 90, 100, 110), train_mus=(0.6, 0.8, 1.0),
-            test_speeds=(60, 80, 100), test_mus=(0.6, 0.8, 1.0), dlc_speeds=(80, 100),
+            test_speeds=(60, 80, 100), test_mus=(0.6, 0.8, 1.0), dlc_speeds=(50, 55),
             turns_speeds=(60, 80, 100), seeds=(0, 1, 2), mlp_restarts=3, tyre_stride=10)
 QUICK = Grid(train_speeds=(60, 80, 100), train_mus=(0.6, 0.8, 1.0), test_speeds=(60, 80, 100),
-             test_mus=(0.6, 0.8, 1.0), dlc_speeds=(80, 100), turns_speeds=(80,), seeds=(0,),
+             test_mus=(0.6, 0.8, 1.0), dlc_speeds=(50, 55), turns_speeds=(80,), seeds=(0,),
              mlp_restarts=1, tyre_stride=20)
 
 
