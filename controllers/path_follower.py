@@ -115,7 +115,8 @@ class PathFollower:
         correction = np.arctan2(self.gain * self.lateral_error_m, max(abs(v), 1.0))
         # A large error is closed gently: the correction is capped (a step of
         # a lane width at speed would otherwise spin the car).
-        correction = np.clip(correction, -self.correction_max_rad, self.correction_max_rad)
+        cap = self.correction_max_rad
+        correction = min(max(correction, -cap), cap)  # scalars: np.clip costs 5 us a call
         return float(feedforward + heading_error - correction)
 
     def pose(self, readings) -> tuple[float, float, float]:

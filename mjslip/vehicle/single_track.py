@@ -72,12 +72,12 @@ class PlannedMotion:
         v = max(v_mps, 1.0)
         beta = np.arctan2(np.sin(chi_rad - self.yaw_rad), np.cos(chi_rad - self.yaw_rad))
         if abs(beta) > BETA_LIMIT_RAD:
-            beta = float(np.clip(beta, -BETA_LIMIT_RAD, BETA_LIMIT_RAD))
+            beta = BETA_LIMIT_RAD if beta > 0 else -BETA_LIMIT_RAD
             self.yaw_rad = chi_rad - beta
         r, yaw = self.yaw_rate_radps, self.yaw_rad
         f_rear = self.rear(-(beta - self.b * r / v))
         f_front = self.m * v * v * kappa_1pm - f_rear
-        f_front = float(np.clip(f_front, -self.front.peak_n, self.front.peak_n))
+        f_front = min(max(f_front, -self.front.peak_n), self.front.peak_n)
         self.yaw_rate_radps = r + self.dt * (self.a * f_front - self.b * f_rear) / self.iz
         self.yaw_rad += self.dt * self.yaw_rate_radps
         steer = self.front.inverse(f_front) + beta + self.a * r / v
