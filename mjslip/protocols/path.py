@@ -5,7 +5,7 @@ along its length: ``straight`` (0), ``arc`` (1/R, left positive), or
 ``clothoid`` (from ``curvature_start`` to ``curvature_end``). One mechanism
 integrates them all: heading psi(s) = psi0 + int kappa ds, and
 (x, y) = int (cos psi, sin psi) ds, with the midpoint rule on a fine step.
-Waypoint paths (lane changes, slalom weaves) join knots (x_i, y_i), x
+Waypoint paths (a scenario's own ``reference.waypoints``) join knots (x_i, y_i), x
 increasing, with cosine blends of y, so heading is continuous and the path
 is flat at every knot.
 """
