@@ -74,7 +74,8 @@ def trial(name: str, speed_kmh: int, mu: float, vehicle: str | None = None,
         return Trial(int(speed_kmh), False, -1, True, np.nan, np.nan, fitted.peak_ay_g,
                      fitted.feasible)
     m = metrics.compute(log, plan)
-    m.update(metrics.lateral_deviation(log, plan))
+    if "tracking_error_m" not in m:  # a course file that does not ask for the deviation
+        m.update(metrics.lateral_deviation(log, plan))
     return Trial(int(speed_kmh), bool(m["passed"]) and not m["lost_control"],
                  int(m["cones_hit"]), bool(m["lost_control"]), m["tracking_error_m"],
                  m["cone_margin_m"], fitted.peak_ay_g, fitted.feasible)

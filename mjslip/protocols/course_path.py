@@ -69,18 +69,6 @@ LAG_S = 0.15
 
 
 @dataclasses.dataclass(frozen=True)
-class Footprint:
-    """The car's body rectangle, m."""
-
-    half_length_m: float
-    half_width_m: float
-
-    @classmethod
-    def of(cls, params) -> "Footprint":
-        return cls(params.body_half_length_m, params.body_half_width_m)
-
-
-@dataclasses.dataclass(frozen=True)
 class CoursePath:
     path: Path | None
     """The optimised reference path; None when no path clears the cones."""
@@ -120,30 +108,28 @@ def _car_key(params) -> tuple:
 
 
 def _solve(pts, side, clearance, margin, speed, params, mu, road, lag) -> CoursePath:
-    footprint = Footprint.of(params)
+    half_width = params.body_half_width_m
     x = np.arange(pts[:, 0].min() - RUN_IN_M, pts[:, 0].max() + RUN_OUT_M + STATION_M / 2,
                   STATION_M)
     slope, beta, y = np.zeros(len(x)), np.zeros(len(x)), None
-    for _ in range(PASSES):
-        rows = _cone_rows(x, pts, side, clearance, footprint, slope, beta)
-        found = _optimise(len(x), _with_road(rows, road, footprint.half_width_m + margin),
-                          speed, lag)
+    for n_pass in range(1, PASSES + 1):
+        rows = _cone_rows(x, pts, side, clearance, params.body_half_length_m, half_width,
+                          slope, beta)
+        found = _optimise(len(x), _with_road(rows, road, half_width + margin), speed, lag)
         if found is None:
             break
         y, slope = found, np.gradient(found, STATION_M)
-        if speed * speed * np.abs(np.diff(y, 2)).max() / STATION_M ** 2 > mu * GRAVITY_MPS2:
-            break  # past the road's limit the sideslip model means nothing
-        fine = _as_path(x, y)
-        inside = (fine.x >= x[0]) & (fine.x <= x[-1])
-        motion = PlannedMotion(params, mu, 0.01)
-        beta = np.interp(x, fine.x[inside], sideslip_along(fine.x[inside], fine.y[inside],
-                                                           speed, motion))
+        path = _as_path(x, y)
+        if n_pass == PASSES or speed * speed * _peak_curvature(y) > mu * GRAVITY_MPS2:
+            break  # the last pass; or past the road's limit, where the sideslip means nothing
+        inside = (path.x >= x[0]) & (path.x <= x[-1])
+        beta = np.interp(x, path.x[inside], sideslip_along(
+            path.x[inside], path.y[inside], speed, PlannedMotion(params, mu, 0.01)))
     if y is None:
         return CoursePath(None, np.nan, np.nan, np.nan, False,
-                          f"not feasible: no path keeps the body "
-                          f"({2 * footprint.half_width_m:.2f} m wide, {margin:g} m margin) "
-                          "clear of every cone")
-    peak = float(np.abs(np.diff(y, 2)).max() / STATION_M ** 2)
+                          f"not feasible: no path keeps the body ({2 * half_width:.2f} m wide, "
+                          f"{margin:g} m margin) clear of every cone")
+    peak = _peak_curvature(y)
     peak_g = speed * speed * peak / GRAVITY_MPS2
     jerk_g = speed ** 3 * float(np.abs(np.diff(y, 3)).max()) / STATION_M ** 3 / GRAVITY_MPS2
     at = f"{speed * 3.6:.0f} km/h"
@@ -151,7 +137,12 @@ def _solve(pts, side, clearance, margin, speed, params, mu, road, lag) -> Course
     keeping = f"the least demanding path {margin:g} m clear of every cone asks {peak_g:.2f} g at {at}"
     verdict = (f"feasible: {keeping}, the road gives {mu:g} g" if feasible else
                f"not feasible: {keeping}, more than the road's {mu:g} g")
-    return CoursePath(_as_path(x, y), peak, peak_g, jerk_g, feasible, verdict)
+    return CoursePath(path, peak, peak_g, jerk_g, feasible, verdict)
+
+
+def _peak_curvature(y: np.ndarray) -> float:
+    """max |y''| on the stations, 1/m."""
+    return float(np.abs(np.diff(y, 2)).max() / STATION_M ** 2)
 
 
 def _operators(n: int):
@@ -162,10 +153,10 @@ def _operators(n: int):
     return d2.tocsr(), d3.tocsr()
 
 
-def _cone_rows(x, pts, sides, clearance, fp: Footprint, slope, beta):
+def _cone_rows(x, pts, sides, clearance, half_length, half_width, slope, beta):
     """Rows A y >= b of the cone constraints (module doc)."""
     h, n = STATION_M, len(x)
-    reach = fp.half_length_m + clearance + BESIDE_EXTRA_M
+    reach = half_length + clearance + BESIDE_EXTRA_M
     rows, cols, vals, rhs = [], [], [], []
     r = 0
     for (xc, yc), side in zip(pts, sides):
@@ -178,7 +169,7 @@ def _cone_rows(x, pts, sides, clearance, fp: Footprint, slope, beta):
                 rows.append(r)
                 cols.append(j)
                 vals.append(-side * c)
-            rhs.append((fp.half_width_m + clearance) * np.sqrt(1 + slope[k] ** 2)
+            rhs.append((half_width + clearance) * np.sqrt(1 + slope[k] ** 2)
                        - side * (yc + d * beta[k] * (1 + slope[k] ** 2)))
             r += 1
     return sparse.csr_matrix((vals, (rows, cols)), shape=(r, n)), np.asarray(rhs)

@@ -109,7 +109,7 @@ def course_passed(log, plan) -> dict[str, float]:
     hits = cones_hit(log, plan)["cones_hit"]
     end_x = plan.course_end_x_m if plan.course_end_x_m is not None else -np.inf
     out = {"passed": float(hits == 0 and log["x_m"].max() >= end_x)}
-    fitted = getattr(plan, "course_path", None)
+    fitted = plan.course_path
     if fitted is not None:
         out.update(course_feasible=float(fitted.feasible), course_peak_ay_g=fitted.peak_ay_g)
     return out
