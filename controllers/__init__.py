@@ -16,7 +16,10 @@ A controller is a class with
   (empty without an estimator). It returns the mean road-wheel steering
   angle (rad) and the four wheel torques (N m, fl fr rl rr; > 0 drives,
   < 0 brakes); the loop clips both to the car's limits. It never steps the
-  physics.
+  physics;
+- optionally ``default_estimator`` (class attribute): the estimator a run of this
+  controller gets when it names none (``narma-l2`` and ``pid`` feed back slip-ratio
+  estimates, so they name ``narx-slip``); ``--estimator`` overrides it.
 
 ``register`` adds a class (use it as a decorator in the controller's own
 module: the registry imports every module of this package, so a new

@@ -3,13 +3,25 @@ Demuth and De Jesus 2002), identified by the estimators' Levenberg-Marquardt.
 
 The plant is identified in companion form, d samples ahead:
 
-    y(k+d) = f(phi(k)) + g(phi(k)) u(k),  phi(k) = [y(k) .. y(k-n_y+1), u(k-1) .. u(k-n_u)]
+    y(k+d) = f(phi(k)) + g(phi(k)) u(k),
+    phi(k) = [y(k) .. y(k-n_y+1), u(k-1) .. u(k-n_u), w(k)]
 
-(newest first; a record's ``u[k]`` acts between ``y[k]`` and ``y[k+1]``), and the control
+(newest first; a record's ``u[k]`` acts between ``y[k]`` and ``y[k+1]``; ``w`` are
+``n_w`` measured exogenous signals that schedule the plant, e.g. a wheel's slip dynamics
+scale with 1/vx, so the car loops pass the speed; none by default), and the control
 law inverts it: u(k) = (r - f(phi(k))) / g(phi(k)) makes the model's y(k+d) the reference r,
-saturated to ``u_limits``. f and g are two one-hidden-layer tanh networks of ``hidden`` units
+saturated to ``u_limits``. On a plant whose input acts more through its past values than
+through u(k) (a delay, an actuator's lag or rate limit) that inverse is unstable: the law
+swings between its limits with growing amplitude (tried on the car's steering: d = 8, a
+validation R of 0.9989, and the car oscillated off the course). ``held_input`` is the cure
+for such plants: the extended-horizon form, y(k+d) identified for an input held over
+k .. k+d-1, whose inverse is stable for a stable plant and a long enough d. f and g are two one-hidden-layer tanh networks of ``hidden`` units
 on phi, trained together as one least-squares problem (the residual f + g u - y(k+d)) on
-inputs and outputs normalised to [-1, 1] by ``u_limits`` and ``y_limits``. g is kept away
+inputs and outputs normalised to [-1, 1] by ``u_limits``, ``y_limits`` and ``w_limits``. A
+sample whose outputs (y(k-n_y+1) .. y(k+d)) leave ``y_limits`` is not used (the plant left
+its range: Hagan's "stop when the output leaves its limits"); at run time the measured
+outputs are clipped to the limits. ``fit`` takes one record or a list of records (each a
+separate experiment: no regressor spans two). g is kept away
 from zero by construction: g = s (g_min + softplus(net_g)), with its sign s fixed before
 training from the partial correlation of y(k+d) with u(k) given phi (a plant whose output
 does not move with u(k) d samples later cannot be controlled this way: ``fit`` refuses it,
@@ -40,7 +52,9 @@ G_MIN = 1e-3
 """Smallest |g| in normalised units (output range per input range)."""
 KIND = "narma-l2"
 MIN_PARTIAL_CORRELATION = 0.2
-"""Below this partial correlation of y(k+d) with u(k) the record says u(k) does not act."""
+"""Below this partial correlation of y(k+d) with u(k) the record says u(k) does not act
+(the default of ``min_partial``: a linear measure, so a strongly nonlinear plant whose input
+acts only in part of its range, as a wheel's slip does, needs a lower one)."""
 
 
 def random_hold_inputs(n: int, u_limits: tuple[float, float], hold_steps=(5, 50),
@@ -77,17 +91,33 @@ class NarmaL2:
     y_limits: tuple[float, float] = (-3.1, 3.1)
     seed: int = 0
     max_epochs: int = 300
+    n_w: int = 0
+    w_limits: tuple = ()
+    min_partial: float = MIN_PARTIAL_CORRELATION
+    stride: int = 1
+    input_sign: float = 0.0
+    """The sign of g when the physics knows it (+1 or -1); 0: from the data."""
+    held_input: bool = False
+    """Extended-horizon form (Ydstie 1984): identify y(k+d) for an input held constant over
+    k .. k+d-1 (only such windows of the record are used), so that u(k) is the constant input
+    that brings y(k+d) to r, applied for one tick and recomputed. See the module doc."""
     params: np.ndarray | None = None
     sign: float = 1.0
     record: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
-        for name, low in (("n_y", 1), ("n_u", 0), ("hidden", 1), ("d", 1), ("max_epochs", 1)):
+        for name, low in (("n_y", 1), ("n_u", 0), ("hidden", 1), ("d", 1), ("max_epochs", 1),
+                          ("stride", 1)):
             value = getattr(self, name)
             if int(value) != value or value < low:
                 raise UserError(f"NarmaL2: {name}={value!r}; allowed: an integer >= {low}")
         self.u_limits = _limits(self.u_limits, "u_limits")
         self.y_limits = _limits(self.y_limits, "y_limits")
+        if int(self.n_w) != self.n_w or self.n_w < 0 or len(self.w_limits) != self.n_w:
+            raise UserError(f"NarmaL2: n_w={self.n_w!r} with {len(self.w_limits)} w_limits; "
+                            "allowed: an integer >= 0 and one (lo, hi) pair per exogenous input")
+        self.w_limits = tuple(_limits(pair, "w_limits") for pair in self.w_limits)
+        self._compiled = None
 
     # --- normalisation and regressors ----------------------------------------------------
     def _nu(self, u):
@@ -106,36 +136,72 @@ class NarmaL2:
         lo, hi = self.u_limits
         return lo + (np.asarray(un) + 1.0) * (hi - lo) / 2.0
 
+    def _nw(self, w):
+        w = np.asarray(w, dtype=float)
+        if not self.n_w:
+            return w.reshape(w.shape[:-1] + (0,)) if w.ndim else np.zeros(0)
+        lo = np.array([p[0] for p in self.w_limits])
+        hi = np.array([p[1] for p in self.w_limits])
+        return 2.0 * (w - lo) / (hi - lo) - 1.0
+
     @property
     def n_inputs(self) -> int:
-        return self.n_y + self.n_u
+        return self.n_y + self.n_u + self.n_w
 
-    def _phi(self, y_hist, u_hist) -> np.ndarray:
+    def _phi(self, y_hist, u_hist, w=None) -> np.ndarray:
         y_hist, u_hist = np.asarray(y_hist, dtype=float), np.asarray(u_hist, dtype=float)
         if len(y_hist) < self.n_y or len(u_hist) < self.n_u:
             raise UserError(f"NarmaL2: y_hist has {len(y_hist)} and u_hist {len(u_hist)} "
                             f"samples; needed: at least n_y={self.n_y} and n_u={self.n_u}")
-        ys = self._ny(y_hist[::-1][:self.n_y])
+        w = np.zeros(0) if w is None else np.atleast_1d(np.asarray(w, dtype=float))
+        if len(w) != self.n_w:
+            raise UserError(f"NarmaL2: {len(w)} exogenous inputs given, the model has "
+                            f"n_w={self.n_w}")
+        ys = self._ny(np.clip(y_hist[::-1][:self.n_y], *self.y_limits))
         us = self._nu(u_hist[::-1][:self.n_u])
-        return np.concatenate([ys, us])
+        return np.concatenate([ys, us, self._nw(w)])
 
-    def regressors(self, u: np.ndarray, y: np.ndarray):
-        """(phi (N, n_y + n_u), u(k) (N,), y(k+d) (N,)) of a record, normalised."""
+    def regressors(self, u, y, w=None):
+        """(phi (N, n_inputs), u(k) (N,), y(k+d) (N,)) of one record or a list of records,
+        normalised; samples whose outputs leave ``y_limits`` are left out."""
+        if isinstance(u, (list, tuple)):
+            ws = w if w is not None else [None] * len(u)
+            if not (len(u) == len(y) == len(ws)) or not u:
+                raise UserError("NarmaL2.fit: u, y (and w) must be lists of one length")
+            parts = [self._record_regressors(*rec) for rec in zip(u, y, ws)]
+            phi, uk, target = (np.concatenate(a) for a in zip(*parts))
+        else:
+            phi, uk, target = self._record_regressors(u, y, w)
+        if len(uk) < 10 * (self.n_inputs + 2) * self.hidden:
+            raise UserError(f"NarmaL2.fit: {len(uk)} usable samples for {self.hidden} hidden "
+                            "units; allowed: at least 10 per parameter (a longer record)")
+        return phi, uk, target
+
+    def _record_regressors(self, u, y, w):
         u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
         if u.ndim != 1 or y.ndim != 1 or len(u) != len(y):
             raise UserError(f"NarmaL2.fit: u and y must be 1-D arrays of one length, got "
                             f"shapes {u.shape} and {y.shape}")
-        if not (np.isfinite(u).all() and np.isfinite(y).all()):
-            raise UserError("NarmaL2.fit: u and y must be finite (NaN or inf in the data)")
+        w = np.zeros((len(u), 0)) if w is None else np.asarray(w, dtype=float).reshape(len(u), -1)
+        if w.shape[1] != self.n_w:
+            raise UserError(f"NarmaL2.fit: w has {w.shape[1]} columns, the model n_w={self.n_w}")
+        if not (np.isfinite(u).all() and np.isfinite(y).all() and np.isfinite(w).all()):
+            raise UserError("NarmaL2.fit: u, y and w must be finite (NaN or inf in the data)")
         first = max(self.n_y - 1, self.n_u)
         ks = np.arange(first, len(y) - self.d)
-        if len(ks) < 10 * (self.n_inputs + 2) * self.hidden:
-            raise UserError(f"NarmaL2.fit: {len(ks)} usable samples for {self.hidden} hidden "
-                            "units; allowed: at least 10 per parameter (a longer record)")
-        yn, un = self._ny(y), self._nu(u)
-        phi = np.stack([yn[ks - i] for i in range(self.n_y)]
-                       + [un[ks - 1 - i] for i in range(self.n_u)], axis=1)
-        return phi, un[ks], yn[ks + self.d]
+        inside = (y >= self.y_limits[0]) & (y <= self.y_limits[1])
+        window = np.ones(len(ks), bool)
+        for i in range(-self.d, self.n_y):
+            window &= inside[ks - i]
+        if self.held_input:
+            tolerance = 1e-3 * (self.u_limits[1] - self.u_limits[0])
+            for i in range(1, self.d):
+                window &= np.abs(u[ks + i] - u[ks]) <= tolerance
+        ks = ks[window]
+        yn, un, wn = self._ny(y), self._nu(u), self._nw(w)
+        phi = np.column_stack([yn[ks - i] for i in range(self.n_y)]
+                              + [un[ks - 1 - i] for i in range(self.n_u)] + [wn[ks]])
+        return phi.reshape(len(ks), self.n_inputs), un[ks], yn[ks + self.d]
 
     # --- the network -----------------------------------------------------------------------
     def _shapes(self):
@@ -159,12 +225,12 @@ class NarmaL2:
         softplus = xp.logaddexp(raw, 0.0 * raw) if xp is np else xp.nn.functional.softplus(raw)
         return f, self.sign * (G_MIN + softplus)
 
-    def fit(self, u: np.ndarray, y: np.ndarray) -> "NarmaL2":
-        """Identify f and g on one record (module doc); returns self."""
+    def fit(self, u, y, w=None) -> "NarmaL2":
+        """Identify f and g on one record or a list of records (module doc); returns self."""
         import torch  # training only: importing the controllers stays torch-free
 
         from mjslip.estimators.learning.lm import LMOptions, levenberg_marquardt
-        phi, uk, target = self.regressors(u, y)
+        phi, uk, target = (a[::self.stride] for a in self.regressors(u, y, w))
         # What of y(k+d) and of u(k) the regressors do not explain (linearly): if those
         # parts are uncorrelated, u(k) does not act on y(k+d) and the law cannot invert it.
         base = np.column_stack([phi, np.ones(len(uk))])
@@ -172,12 +238,14 @@ class NarmaL2:
         u_new = uk - base @ np.linalg.lstsq(base, uk, rcond=None)[0]
         partial = float(np.dot(y_new, u_new) / max(np.linalg.norm(y_new) *
                                                    np.linalg.norm(u_new), 1e-300))
-        if abs(partial) < MIN_PARTIAL_CORRELATION:
+        if self.input_sign not in (0.0, 1.0, -1.0):
+            raise UserError(f"NarmaL2: input_sign={self.input_sign!r}; allowed: -1, 0, 1")
+        if abs(partial) < self.min_partial:
             raise UserError(f"NarmaL2.fit: y(k+{self.d}) does not move with u(k) in the data "
                             f"(partial correlation {partial:+.3f} given the regressors); "
                             f"d={self.d} is shorter than the plant's delay, or the record does "
                             "not excite it")
-        self.sign = float(np.sign(partial))
+        self.sign = float(self.input_sign or np.sign(partial))
         gain = np.dot(y_new, u_new) / np.dot(u_new, u_new)
         split = split_indices(len(target), self.seed)
         rng = np.random.default_rng([self.seed, 1])
@@ -202,12 +270,21 @@ class NarmaL2:
                                      torch.from_numpy(p0), LMOptions(max_epochs=self.max_epochs),
                                      val_residual_fn=lambda p: residual(p, val_rows))
         self.params = result.params.numpy().copy()
+        self._compiled = None
         pred = self._predict_n(phi, uk)
-        test = split.test
+        test, val = split.test, split.val
+        # Validation targets and predictions in plant units, for a regression plot (not saved).
+        self.validation = (self._y_of(target[val]), self._y_of(pred[val]))
         ss = np.sum((target[test] - target[test].mean()) ** 2)
+        scale = (self.y_limits[1] - self.y_limits[0]) / 2.0  # normalised -> plant units
         self.record = {"epochs": result.n_epochs, "best_epoch": result.best_epoch,
                        "stop_reason": result.stop_reason, "train_mse": result.train_mse,
                        "val_mse": result.val_mse, "samples": int(len(target)),
+                       "history": {"train_mse": [float(v) for v in result.history.train_mse],
+                                   "val_mse": [float(v) for v in result.history.val_mse]},
+                       "val_r": float(np.corrcoef(pred[val], target[val])[0, 1]),
+                       "val_mse_plant": float(np.mean((pred[val] - target[val]) ** 2)
+                                              * scale ** 2),
                        "test_r2": float(1 - np.sum((pred[test] - target[test]) ** 2) / ss)}
         return self
 
@@ -219,36 +296,66 @@ class NarmaL2:
         if self.params is None:
             raise UserError("NarmaL2: not identified yet (call fit or load)")
 
-    def f_g(self, y_hist, u_hist) -> tuple[float, float]:
-        """f and g at the histories, in plant units (g per unit of u)."""
+    def f_g(self, y_hist, u_hist, w=None) -> tuple[float, float]:
+        """f and g at the histories (and exogenous inputs w(k)), in plant units (g per unit
+        of u)."""
         self._trained()
-        f, g = self._f_g(self.params, self._phi(y_hist, u_hist)[None, :], np)
-        (ylo, yhi), (ulo, uhi) = self.y_limits, self.u_limits
-        # y = ylo + (yn + 1) (yhi - ylo) / 2 with yn = f + g un, un = 2 (u - ulo)/(uhi - ulo) - 1
-        scale = (yhi - ylo) / 2.0
-        f_plant = ylo + (f[0] - g[0] + 1.0) * scale - g[0] * scale * 2.0 * ulo / (uhi - ulo)
-        return float(f_plant), float(g[0] * scale * 2.0 / (uhi - ulo))
+        f, g = self.f_g_batch(self._phi(y_hist, u_hist, w)[None, :])
+        return float(f[0]), float(g[0])
 
-    def predict(self, y_hist, u_hist, u: float) -> float:
+    def f_g_batch(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """f and g in plant units for normalised regressors phi (B, n_inputs), one numpy
+        pass (the car loops run four wheels at once): the f and g hidden layers are one
+        matrix product."""
+        if self._compiled is None:
+            self._trained()
+            w = self._unpack(self.params, np)
+            (ylo, yhi), (ulo, uhi) = self.y_limits, self.u_limits
+            scale = (yhi - ylo) / 2.0
+            self._compiled = (np.vstack([w["wf1"], w["wg1"]]),
+                              np.concatenate([w["bf1"], w["bg1"]]), w["wf2"], float(w["bf2"]),
+                              w["wg2"], float(w["bg2"]), self.hidden, scale,
+                              2.0 * ulo / (uhi - ulo), 2.0 / (uhi - ulo), ylo)
+        w1, b1, wf2, bf2, wg2, bg2, h, scale, u_off, u_gain, ylo = self._compiled
+        hidden = np.tanh(phi @ w1.T + b1)
+        f = hidden[:, :h] @ wf2 + bf2
+        g = self.sign * (G_MIN + np.logaddexp(hidden[:, h:] @ wg2 + bg2, 0.0))
+        # y = ylo + (yn + 1) scale with yn = f + g un and un = u_gain u - u_off - 1
+        return ylo + (f - g + 1.0) * scale - g * scale * u_off, g * scale * u_gain
+
+    def regressor_batch(self, y_hist: np.ndarray, u_hist: np.ndarray,
+                        w: np.ndarray | None = None) -> np.ndarray:
+        """Normalised regressors of B loops at once: y_hist (B, n_y) and u_hist (B, n_u)
+        newest last, w (B, n_w)."""
+        ys = self._ny(np.clip(y_hist[:, ::-1], *self.y_limits))
+        parts = [ys, self._nu(u_hist[:, ::-1])]
+        if self.n_w:
+            parts.append(self._nw(w))
+        return np.concatenate(parts, axis=1)
+
+    def predict(self, y_hist, u_hist, u: float, w=None) -> float:
         """The model's y(k+d) for input u(k) (histories newest last)."""
-        f, g = self.f_g(y_hist, u_hist)
+        f, g = self.f_g(y_hist, u_hist, w)
         return f + g * float(u)
 
-    def control(self, y_hist, u_hist, r: float) -> float:
+    def control(self, y_hist, u_hist, r: float, w=None) -> float:
         """u(k): the input the model says brings y(k+d) to r, saturated to ``u_limits``."""
-        f, g = self.f_g(y_hist, u_hist)
+        f, g = self.f_g(y_hist, u_hist, w)
         lo, hi = self.u_limits
         return float(min(max((float(r) - f) / g, lo), hi))
 
     # --- files -------------------------------------------------------------------------
     def save(self, path) -> Path:
         self._trained()
-        inputs = ([f"y(k-{i})" for i in range(self.n_y)] + [f"u(k-{i + 1})" for i in range(self.n_u)]
-                  + ["u(k)"])
-        meta = {"estimator": KIND, "inputs": inputs, "outputs": [f"y(k+{self.d})"], "state": {k: getattr(self, k) for k in
-                                             ("n_y", "n_u", "hidden", "d", "u_limits",
-                                              "y_limits", "seed", "max_epochs", "sign")},
-                "training": self.record}
+        inputs = ([f"y(k-{i})" for i in range(self.n_y)]
+                  + [f"u(k-{i + 1})" for i in range(self.n_u)]
+                  + [f"w{i}(k)" for i in range(self.n_w)] + ["u(k)"])
+        state = {k: getattr(self, k) for k in ("n_y", "n_u", "hidden", "d", "u_limits",
+                                               "y_limits", "seed", "max_epochs", "n_w",
+                                               "w_limits", "min_partial", "stride",
+                                               "input_sign", "held_input", "sign")}
+        meta = {"estimator": KIND, "inputs": inputs, "outputs": [f"y(k+{self.d})"],
+                "state": state, "training": self.record}
         return model_dir.write(path, json.loads(json.dumps(meta)), {"params": self.params})
 
     @classmethod
@@ -258,15 +365,18 @@ class NarmaL2:
             raise UserError(f"{path}: not a NARMA-L2 model (it holds {meta.get('estimator')!r})")
         state = meta.get("state", {})
         try:
-            ctl = cls(**{k: (tuple(v) if k.endswith("limits") else v) for k, v in state.items()
-                         if k != "sign"})
-        except TypeError as exc:
+            ctl = cls(**{k: (tuple(tuple(p) for p in v) if k == "w_limits" else
+                             tuple(v) if k.endswith("limits") else v)
+                         for k, v in state.items() if k != "sign"})
+        except (TypeError, ValueError) as exc:
             raise UserError(f"{path}: model.json's state is not a NARMA-L2's ({exc})") from None
         ctl.sign = float(state.get("sign", 1.0))
         expected = sum(int(np.prod(s)) if s else 1 for _, s in ctl._shapes())
         if arrays["params"].shape != (expected,):
             raise UserError(f"{path}: {arrays['params'].shape[0]} parameters, expected "
                             f"{expected} for n_y={ctl.n_y}, n_u={ctl.n_u}, hidden={ctl.hidden}")
+        if not np.isfinite(arrays["params"]).all():
+            raise UserError(f"{path}: weights are not finite")
         ctl.params = arrays["params"]
         ctl.record = meta.get("training", {})
         return ctl

@@ -159,7 +159,8 @@ def register(cls: type) -> type:
 
 
 MODELS = Path(__file__).parent / "models"
-"""The trained models shipped with the package, one directory per estimator name."""
+"""The trained models shipped with the package: ``models/NAME`` for the default car
+(seed000), ``models/NAME-VEHICLE`` for another vehicle preset's."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -211,7 +212,20 @@ def _trained_class(meta: dict, where) -> type:
 def make(name_or_path: str, context: EstimatorContext) -> Estimator:
     """The estimator ``name_or_path`` names (``resolve``), built for a run."""
     spec = resolve(name_or_path)
-    return spec.cls(context) if spec.model is None else load(spec.model, context)
+    if spec.model is None:
+        return spec.cls(context)
+    model = spec.model
+    if model == MODELS / spec.cls.name:  # a shipped name: the shipped model of this car
+        model = next((d for d in sorted(MODELS.glob(f"{spec.cls.name}-*"))
+                      if _trained_for(d) == car_of(context.params)), model)
+    return load(model, context)
+
+
+def _trained_for(path: Path) -> dict | None:
+    try:
+        return model_dir.read(path)[0].get("car")
+    except UserError:
+        return None
 
 
 def unit_of(column: str) -> str:

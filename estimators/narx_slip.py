@@ -1,7 +1,15 @@
 """``narx-slip``: seed 000's NARX model of tyre slip, one network per wheel.
 
     kappa_w(k) = N_w(u_w(k), u_w(k-1) [, kappa_w(k-1), kappa_w(k-2)])
-    u_w = (wheel speed omega_w, speed vx, yaw rate r, wheel torque command T_w)
+    u_w = (wheel speed omega_w, speed vx, yaw rate r, wheel torque command T_w, kappa_kin_w)
+
+with kappa_kin_w = (omega_w R - v_w) / max(v_w, 0.5 m/s) the wheel's kinematic slip ratio
+from the same sensors (v_w = vx -+ r t / 2, the wheel's speed on its side of the track; R
+the rolling radius): seed 000's "feature extraction" step. Without it, six tanh units had
+to learn a division over 2-40 m/s and a slip range of -1 to 1, and did not: on random
+brake and drive torques (the NARMA-L2 identification data) the slip-ratio estimate
+correlated 0.6 with the truth. The network corrects the feature (the front wheels' steer,
+the sensors' lag and noise).
 
 A nonlinear autoregressive model with exogenous inputs (seed 000, eq. 15):
 two taps of the inputs (the current tick and one delayed; Table 1, "delayed
@@ -64,6 +72,10 @@ class NarxSlip(Estimator):
         if inputs is not None and tuple(inputs) != self.inputs:
             raise TypeError(f"estimator {self.name!r}: inputs are fixed: {self.inputs}")
         self.hidden = int(hidden)
+        p = context.params
+        self._radius = p.wheel_radius_m
+        half = np.array([p.track_m, p.track_m, p.rear_track_m, p.rear_track_m]) / 2
+        self._offset = half * np.array([-1.0, 1.0, -1.0, 1.0])  # left wheels inside a left turn
         self.record: dict = {}
         self.networks = None
         self._out = np.zeros(4)
@@ -80,16 +92,19 @@ class NarxSlip(Estimator):
         self._y_hi = np.array([n.y_norm.hi[0] for n in networks])
 
     def reset(self) -> None:
-        self._u_prev = None  # (4, 4): last tick's inputs per wheel
+        self._u_prev = None  # (4, 5): last tick's inputs per wheel
         self._y = np.zeros((4, self.output_delays))  # kappa(k-1), kappa(k-2) per wheel
 
-    @staticmethod
-    def wheel_inputs(x: np.ndarray) -> np.ndarray:
-        """(..., 4 wheels, 4) inputs per wheel: omega, vx, r, torque, from input rows."""
+    def wheel_inputs(self, x: np.ndarray) -> np.ndarray:
+        """(..., 4 wheels, 5) inputs per wheel: omega, vx, r, torque, kinematic slip."""
         x = np.asarray(x, dtype=np.float64)
-        vx, r = x[..., 4], x[..., 5]
-        per_wheel = [np.stack([x[..., i], vx, r, x[..., 6 + i]], axis=-1) for i in range(4)]
-        return np.stack(per_wheel, axis=-2)
+        omega, vx, r, torque = x[..., 0:4], x[..., 4:5], x[..., 5:6], x[..., 6:10]
+        v_wheel = vx + r * self._offset
+        kinematic = np.clip((omega * self._radius - v_wheel) / np.maximum(np.abs(v_wheel), 0.5),
+                            -1.0, 2.0)
+        shape = omega.shape
+        return np.stack([omega, np.broadcast_to(vx, shape), np.broadcast_to(r, shape), torque,
+                         kinematic], axis=-1)
 
     def step(self, x: np.ndarray) -> np.ndarray:
         if self.networks is None:
@@ -117,7 +132,7 @@ class NarxSlip(Estimator):
 
         xs, ys = [[] for _ in WHEELS], [[] for _ in WHEELS]
         for ep in episodes:
-            u = self.wheel_inputs(inputs_of(ep.columns, self.inputs))  # (ticks, 4, 4)
+            u = self.wheel_inputs(inputs_of(ep.columns, self.inputs))  # (ticks, 4, 5)
             kappa = np.column_stack([ep[f"slip_ratio_{w}"] for w in WHEELS])  # (ticks, 4)
             rows = np.flatnonzero(ep["vx_mps"] > self.MIN_SPEED_MPS + 1.0)
             rows = rows[rows >= max(self.output_delays, 1)][::stride]
@@ -156,7 +171,7 @@ class NarxSlip(Estimator):
     def from_arrays(cls, context, arrays, meta, inputs):
         networks = []
         output_delays = int(meta["state"]["output_delays"])
-        n_features = 2 * 4 + output_delays
+        n_features = 2 * 5 + output_delays
         for w, net_meta in zip(WHEELS, meta["state"]["networks"], strict=True):
             net = MLP.from_arrays({k: arrays[f"{w}_{k}"] for k in ("w1", "b1", "w2", "b2")},
                                   net_meta)

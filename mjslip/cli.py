@@ -287,12 +287,65 @@ def cmd_estimator(args) -> int:
     return 0
 
 
+def cmd_controller(args) -> int:
+    from mjslip.lab.slip_control import evaluate, identify
+    from mjslip.runs.sweep.grid import parse_seeds
+    if args.action == "identify":
+        if not args.out:
+            raise UserError("controller identify: --out DIR is required")
+        if args.name != "narma-l2":
+            raise UserError(f"controller identify {args.name}: only narma-l2 is identified "
+                            "(pid is tuned by hand: controllers/pid.py)")
+        loops = [x for x in args.loops.split(",") if x]
+        unknown = sorted(set(loops) - set(identify.LOOPS))
+        if unknown:
+            raise UserError(f"--loops: unknown {', '.join(unknown)}; allowed: "
+                            f"{', '.join(identify.LOOPS)}")
+        result = identify.identify_all(args.inputs, args.out, args.vehicle or "seed000",
+                                       args.estimator or "narx-slip", args.seed, loops)
+        if args.json:
+            _print_json(result)
+        else:
+            for loop, r in result.items():
+                print(f"{loop:9s} validation R {r['val_r']:.5f}, MSE {r['val_mse_plant']:.3g}, "
+                      f"{r['samples']} samples, best epoch {r['best_epoch']} of {r['epochs']}")
+            print(f"wrote {args.out}")
+        return 0
+    mus = [float(x) for x in args.mu.split(",")] if args.mu else [None]
+    seeds = parse_seeds("--seeds", args.seeds)
+    result = evaluate.evaluate(args.name, args.inputs, mus, seeds, args.vehicle, args.estimator)
+    if args.json:
+        _print_json(result)
+        return 0
+    print(f"controller {result['controller']}, estimator {result['estimator']}; median "
+          "[min, max] over seeds")
+    cols = evaluate.COLUMNS
+    print(f"{'scenario':24s} {'mu':>4s} " + " ".join(f"{c:>28s}" for c in cols))
+    for e in result["summary"]:
+        cells = [f"{e[c]['median']:.4g} [{e[c]['min']:.3g}, {e[c]['max']:.3g}]" for c in cols]
+        print(f"{e['scenario']:24s} {e['mu']:4g} " + " ".join(f"{x:>28s}" for x in cells))
+    return 0
+
+
 def cmd_experiment(args) -> int:
     from mjslip.lab import sideslip
     from mjslip.runs.sweep.grid import parse_seeds
     seeds = parse_seeds("--seeds", args.seeds) if args.seeds else None
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: allowed: 1 or more")
+    if args.name == "slip-control":
+        from mjslip.lab.slip_control import experiment
+        if seeds is not None:
+            raise UserError("experiment slip-control: --seeds is not an option (the grid's "
+                            "seeds are 0, 1, 2; --quick 0)")
+        tables = experiment.run_experiment(args.out, args.quick, args.vehicle, args.workers)
+        if args.json:
+            _print_json(tables["goals"])
+        else:
+            for goal in tables["goals"]:
+                print(f"{'met' if goal['met'] else 'MISSED':6s} {goal['goal']}: {goal['value']}")
+            print(f"report: {Path(args.out) / 'report.md'}")
+        return 0
     tables = sideslip.run(args.out, quick=args.quick, vehicle=args.vehicle, seeds=seeds,
                           workers=args.workers)
     if args.json:
@@ -469,11 +522,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_estimator)
 
+    p = sub.add_parser("controller", help="identify the NARMA-L2 loops on sweeps, or score a "
+                                          "controller on scenarios",
+                       description="identify: NARMA-L2 models of the car loops from sweeps of "
+                                   "the random-hold controller, written to --out DIR/LOOP/; "
+                                   "eval: a registered controller's slip-control scores on "
+                                   "scenarios, per mu, median and spread over seeds.")
+    p.add_argument("action", choices=("identify", "eval"))
+    p.add_argument("name", help="narma-l2 (identify), or a registered controller (eval)")
+    p.add_argument("inputs", nargs="+", metavar="SWEEP|SCENARIO",
+                   help="identify: sweep directories; eval: scenarios")
+    p.add_argument("--out", help="identify: directory to write (one model directory per loop)")
+    p.add_argument("--loops", default="traction,braking",
+                   help="identify: loops (traction, braking, yaw; default traction,braking)")
+    p.add_argument("--estimator", help="identify: the slip feedback (default narx-slip); eval: "
+                                       "the run's estimator (default: the controller's own)")
+    p.add_argument("--mu", metavar="MU,...", help="eval: road friction values (default: the "
+                                                  "scenario's)")
+    p.add_argument("--seeds", default="0", metavar="N,...", help="eval: seeds (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="identify: split and initial weights")
+    _vehicle_arg(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_controller)
+
     p = sub.add_parser("experiment", help="reproducible experiments with a report",
                        description="sideslip-protocol: seed 001's datasets by sweeps, the "
                                    "estimators trained and scored, report.md + tables.json + "
-                                   "figures in --out (rerunning resumes the sweeps).")
-    p.add_argument("name", choices=("sideslip-protocol",))
+                                   "figures in --out (rerunning resumes the sweeps); "
+                                   "slip-control: seed 000's NARMA-L2 identified on a "
+                                   "random-hold sweep and run in closed loop against driver "
+                                   "and pid, report.md + tables.json + figures in --out.")
+    p.add_argument("name", choices=("sideslip-protocol", "slip-control"))
     p.add_argument("--out", required=True, help="experiment directory")
     p.add_argument("--quick", action="store_true", help="reduced grid, one seed (< 3 min)")
     p.add_argument("--seeds", metavar="N,...", help="seeds (default 0,1,2; --quick 0)")

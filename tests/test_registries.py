@@ -172,6 +172,13 @@ def plan(request):
     return make_plan(scenario_mod.load(name, sets=["duration_s=2", *sets]))
 
 
+def own_estimator(name, car, plan):
+    """The estimator a controller names for itself (``default_estimator``), or None."""
+    wanted = getattr(controllers.REGISTRY.get(name), "default_estimator", None)
+    return (estimators.make(wanted, estimators.EstimatorContext(car.params, plan.control_dt_s))
+            if wanted else None)
+
+
 @pytest.mark.parametrize("name", CONTROLLERS)
 def test_controller_declares_its_contract(name):
     cls = controllers.REGISTRY.get(name)
@@ -187,9 +194,10 @@ def test_controller_acts_reproducibly_after_reset(name, plan):
     car = CarPhysics(plan.world)
     sim = Simulation(car, plan.scenario.sim.control_rate_hz, "default", 0)
     ctl = controllers.make(name, plan)
-    first = sim.run(ctl, 1.0, plan.entry_speed_mps, start_pose=plan.start_pose)
+    est = own_estimator(name, car, plan)
+    first = sim.run(ctl, 1.0, plan.entry_speed_mps, estimator=est, start_pose=plan.start_pose)
     commands = [c for c in first.columns if c.endswith("_cmd_rad") or "torque_cmd" in c]
-    again = sim.run(ctl, 1.0, plan.entry_speed_mps, start_pose=plan.start_pose)
+    again = sim.run(ctl, 1.0, plan.entry_speed_mps, estimator=est, start_pose=plan.start_pose)
     table = np.stack([first.column(c) for c in commands])
     assert np.isfinite(table).all()
     np.testing.assert_array_equal(table, np.stack([again.column(c) for c in commands]))
@@ -216,6 +224,7 @@ def test_non_oracle_controller_never_sees_ground_truth(name, plan):
 
     car = CarPhysics(plan.world)
     Simulation(car, 100.0, "default", 0).run(Spy(), 0.2, plan.entry_speed_mps,
+                                               estimator=own_estimator(name, car, plan),
                                                start_pose=plan.start_pose)
     assert seen == set(SENSOR_COLUMNS)
 

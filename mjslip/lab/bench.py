@@ -25,7 +25,7 @@ Processes, not ``mujoco.batch``: each episode's tyre loop is compiled per
 car, and two worker processes keep both cores busy (measured in the
 README).
 
-lm_train_s and estimator_step_us: ``bench_learning``.
+lm_train_s, estimator_step_us and controller_step_us: ``bench_learning``.
 """
 
 from __future__ import annotations
@@ -160,4 +160,5 @@ def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
     from mjslip.lab import bench_learning
     report.update(bench_learning.lm_train())
     report.update(bench_learning.estimator_steps())
+    report.update(bench_learning.controller_step())
     return report

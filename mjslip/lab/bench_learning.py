@@ -12,6 +12,11 @@ the epoch limit is trainlm's 1000).
 estimator_step_us: per registered estimator, the median wall time of one
 ``step`` over the ticks of a logged 20 s ``slalom-36m`` drive at 80 km/h
 (trained estimators with their shipped models), after one untimed pass.
+
+controller_step_us: the learned parts of ``narma-l2`` per tick (its estimator's ``step``
+plus every identified slip loop's NARMA-L2 law for its wheels, not the reference driver),
+median over the ticks of a logged ``straight-accel-low-mu`` run of that controller, after
+one untimed pass.
 """
 
 from __future__ import annotations
@@ -79,3 +84,28 @@ def estimator_steps() -> dict:
                 times[k] = time.perf_counter() - t0
         out[name] = round(float(np.median(times)) * 1e6, 2)
     return {"estimator_step_us": out}
+
+
+def controller_step() -> dict:
+    from mjslip.controllers import car_loops, narma_car
+    plan = make_plan(scenario_mod.load("straight-accel-low-mu"), 0, "narma-l2")
+    columns = run_mod.simulate(plan).as_dict()
+    est = estimators.make(plan.estimator, estimators.EstimatorContext(plan.params,
+                                                                      plan.control_dt_s))
+    laws = narma_car.NarmaL2Car(plan).laws.values()
+    rows = estimators.inputs_of(columns, est.inputs)
+    vx = columns["sensor_vx_mps"]
+    torque = np.zeros(4)
+    for _ in range(2):
+        est.reset()
+        times = np.empty(len(rows))
+        for k, x in enumerate(rows):
+            t0 = time.perf_counter()
+            slip = est.step(x)
+            for law in laws:
+                law.observe(slip)
+                torque[law.wheels] = law.output(car_loops.TRACTION_TARGET, vx[k])
+                law.applied(torque)
+            times[k] = time.perf_counter() - t0
+    return {"controller_step_us": round(float(np.median(times)) * 1e6, 2),
+            "controller_step_loops": [law.model.record.get("loop") for law in laws]}

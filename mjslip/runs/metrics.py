@@ -12,11 +12,13 @@ from __future__ import annotations
 import numpy as np
 
 from mjslip.constants import GRAVITY_MPS2, WHEELS
+from mjslip.controllers import car_loops
 from mjslip.protocols.courses import CONE_RADIUS_M
 from mjslip.protocols.scenario import METRICS
 from mjslip.protocols.traffic import boxes_overlap
 from mjslip.runs import fmvss126
 from mjslip.vehicle import tyres
+from mjslip.vehicle.params import FRONT
 
 
 def basic(log: dict[str, np.ndarray]) -> dict[str, float]:
@@ -192,6 +194,33 @@ def stopping_distance(log, plan) -> dict[str, float]:
     return {**out, "stopping_distance_m": float(path), "stopping_time_s": float(t[i1] - t[i0])}
 
 
+def slip_control(log, plan) -> dict[str, float]:
+    """With a pedal floored (``reference.full_drive_from_s`` / ``full_brake_from_s``): the
+    RMS error of the true slip ratio against the scored target (``car_loops``: +0.1 on the
+    driven wheels under full drive, -0.1 on every wheel under full braking) while above
+    3 m/s, and the longest time any wheel stayed locked (slip ratio below -0.9) while the
+    car moved (``max_wheel_locked_s``)."""
+    ref = plan.scenario.reference
+    t, vx = log["t_s"], log["vx_mps"]
+    slip = np.array([log[f"slip_ratio_{w}"] for w in WHEELS])
+    moving = vx > car_loops.MIN_SPEED_MPS
+    braking = (t >= ref.full_brake_from_s) & moving
+    driving = (t >= ref.full_drive_from_s) & (t < ref.full_brake_from_s) & moving
+    driven = np.where(FRONT, plan.params.drive_front_share,
+                      1 - plan.params.drive_front_share) > 0
+    errors = np.concatenate([(slip[driven][:, driving] - car_loops.TRACTION_TARGET).ravel(),
+                             (slip[:, braking] - car_loops.BRAKING_TARGET).ravel()])
+    locked = (slip < -0.9) & moving
+    longest = 0
+    for row in locked:
+        edges = np.flatnonzero(np.diff(np.r_[0, row.astype(np.int8), 0]))
+        if len(edges):
+            longest = max(longest, int(np.max(edges[1::2] - edges[::2])))
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    return {"slip_rms_error": float(np.sqrt(np.mean(errors ** 2))) if len(errors) else np.nan,
+            "max_wheel_locked_s": longest * dt}
+
+
 EXTRA = {"cones_hit": cones_hit, "max_lateral_deviation_m": lateral_deviation,
          "passed": course_passed, "sine_with_dwell": sine_with_dwell, "collisions": collisions,
          "understeer_gradient": understeer_gradient, "stopping_distance": stopping_distance}
@@ -203,4 +232,7 @@ def compute(log: dict[str, np.ndarray], plan) -> dict[str, float]:
     out.update(lost_control(log, plan))
     for name in plan.scenario.metrics:
         out.update(EXTRA[name](log, plan))
+    ref = plan.scenario.reference
+    if min(ref.full_drive_from_s, ref.full_brake_from_s) < plan.duration_s:
+        out.update(slip_control(log, plan))
     return out

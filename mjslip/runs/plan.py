@@ -115,7 +115,9 @@ def make_plan(scenario: Scenario, seed: int = 0, controller: str = "driver",
     Unknown controller or estimator names, and unusable model directories, are
     refused here, before anything is built.
     """
-    controllers.REGISTRY.get(controller)
+    # A controller that needs estimates names its estimator; the run's --estimator wins.
+    estimator = estimator or getattr(controllers.REGISTRY.get(controller),
+                                     "default_estimator", None)
     if estimator is not None:
         estimators.resolve(estimator)
     sc = scenario

@@ -1,0 +1,125 @@
+"""The slip-control experiment's ``report.md`` and figures, from its tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mjslip.protocols.scenario import load
+from mjslip.runs import run
+from mjslip.runs.plan import make_plan
+
+TRACE_RUNS = (("straight-accel-low-mu", None, 0.3), ("straight-braking", 100.0, 0.3))
+
+
+def _fmt(cell, scale=1.0, digits=3) -> str:
+    if cell is None:
+        return "-"
+    med, lo, hi = (cell[k] * scale for k in ("median", "min", "max"))
+    if lo == hi:
+        return f"{med:.{digits}g}"
+    return f"{med:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
+
+
+def figures(out: Path, histories: dict, vehicle: str, configs) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    loops = list(histories)
+    fig, axes = plt.subplots(1, len(loops), figsize=(4.2 * len(loops), 4), squeeze=False)
+    for ax, loop in zip(axes[0], loops):
+        h = histories[loop]
+        t, p = np.asarray(h["target"]), np.asarray(h["prediction"])
+        r = float(np.corrcoef(t, p)[0, 1])
+        ax.plot(t, p, ".", ms=2, alpha=0.4)
+        lim = [min(t.min(), p.min()), max(t.max(), p.max())]
+        ax.plot(lim, lim, "k-", lw=0.8)
+        ax.set(title=f"{loop}: validation R = {r:.4f}", xlabel="target y(k+d)",
+               ylabel="NARMA-L2 f + g u")
+    fig.suptitle("Identification regression (seed 000 Fig. 6 reports R = 0.999)")
+    fig.tight_layout()
+    fig.savefig(out / "identification_regression.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, len(loops), figsize=(4.2 * len(loops), 4), squeeze=False)
+    for ax, loop in zip(axes[0], loops):
+        h = histories[loop]
+        train, val = np.asarray(h["train_mse"]), np.asarray(h["val_mse"])
+        best = int(np.nanargmin(val))
+        ax.semilogy(train, label="train")
+        ax.semilogy(val, label="validation")
+        ax.plot(best, val[best], "o", color="k", label=f"best {val[best]:.3g} (epoch {best})")
+        ax.set(title=loop, xlabel="epoch", ylabel="MSE (normalised units)")
+        ax.legend(fontsize=8)
+    fig.suptitle("MSE against epoch (seed 000 Fig. 7: best validation MSE 5.8e-10)")
+    fig.tight_layout()
+    fig.savefig(out / "identification_mse.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, len(TRACE_RUNS), figsize=(6.5 * len(TRACE_RUNS), 6.5),
+                             sharex="col", squeeze=False)
+    for j, (scenario, speed, mu) in enumerate(TRACE_RUNS):
+        for controller, estimator in configs:
+            plan = make_plan(load(scenario, speed_kmh=speed, mu=mu, vehicle=vehicle), 0,
+                             controller, estimator)
+            log = run.simulate(plan).as_dict()
+            wheel = "rl" if plan.params.drive_front_share < 1 else "fl"
+            axes[0, j].plot(log["t_s"], np.clip(log[f"slip_ratio_{wheel}"], -1.05, 1.0),
+                            label=controller)
+            axes[1, j].plot(log["t_s"], log["vx_mps"], label=controller)
+        target = 0.1 if "accel" in scenario else -0.1
+        axes[0, j].axhline(target, color="k", lw=0.6, ls="--", label="target")
+        axes[0, j].set(title=f"{scenario}, mu {mu}", ylabel=f"slip ratio {wheel} (clipped to "
+                                                             "[-1.05, 1])")
+        axes[1, j].set(xlabel="t, s", ylabel="vx, m/s")
+        axes[0, j].legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(out / "closed_loop_slip.png", dpi=110)
+    plt.close(fig)
+    return ["identification_regression.png", "identification_mse.png", "closed_loop_slip.png"]
+
+
+def write(out: Path, tables: dict, histories: dict, configs) -> None:
+    """report.md and the figures; ``configs``: the (controller, estimator) pairs whose slip
+    traces are drawn."""
+    names = figures(out, histories, tables["vehicle"], configs)
+    lines = [f"# Slip control: NARMA-L2 against the baselines ({tables['vehicle']}"
+             f"{', quick grid' if tables['quick'] else ''})", "",
+             "Reproduce: `mjslip experiment slip-control --out DIR"
+             f"{' --quick' if tables['quick'] else ''} --vehicle {tables['vehicle']}`.", "",
+             "## Identification (on the estimator's slip ratios; yaw on the gyro)", "",
+             "| loop | d | n_y | n_u | hidden | validation R | validation MSE (plant units) | "
+             "epochs (best) | samples |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for loop, r in tables["identification"].items():
+        lines.append(f"| {loop} | {r['d']} | {r['n_y']} | {r['n_u']} | {r['hidden']} | "
+                     f"{r['val_r']:.4f} | {r['val_mse_plant']:.3g} | {r['epochs']} "
+                     f"({r['best_epoch']}) | {r['samples']} |")
+    lines += ["", "Seed 000 reports R = 0.999 and a best validation MSE of 5.8e-10 (its units "
+              "and signals are not stated). Table 1 settings used: 6 hidden units, 2 delayed "
+              "plant outputs; its 1 delayed controller output is kept where the loop's "
+              "actuator allows (see the README), its input and output limits are replaced by "
+              "the car's (torque, steering angle, slip ratio); its 6 epochs and delayed "
+              "reference inputs belong to a model-reference controller and do not apply.", "",
+              "## Closed loop (median [min, max] over seeds)", "",
+              "| scenario | km/h | mu | controller | feedback | cones | passed | lost | peak "
+              "abs beta, deg | max lateral dev, m | RMS slip error | max locked, s | time to "
+              "speed, s | stopping distance, m |", "| --- " * 14 + "|"]
+    for e in tables["closed_loop"]:
+        lines.append(
+            f"| {e['scenario']} | {e['speed_kmh']:g} | {e['mu']:g} | {e['controller']} | "
+            f"{e['feedback']} | {_fmt(e['cones_hit'])} | {_fmt(e['passed'])} | "
+            f"{_fmt(e['lost_control'])} | {_fmt(e['peak_abs_beta_rad'], np.degrees(1.0))} | "
+            f"{_fmt(e['max_lateral_deviation_m'])} | {_fmt(e['slip_rms_error'])} | "
+            f"{_fmt(e['max_wheel_locked_s'])} | {_fmt(e['time_to_speed_s'])} | "
+            f"{_fmt(e['stopping_distance_m'], digits=4)} |")
+    lines += ["", "## Goals", ""]
+    for g in tables["goals"]:
+        value = g["value"]
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        extra = {k: v for k, v in g.items() if k not in ("goal", "value", "met")}
+        lines.append(f"- **{'met' if g['met'] else 'MISSED'}**: {g['goal']}: {shown}"
+                     + (f" ({extra})" if extra else ""))
+    lines += ["", "## Figures", ""] + [f"![{n}]({n})" for n in names]
+    (out / "report.md").write_text("\n".join(lines) + "\n")

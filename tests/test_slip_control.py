@@ -1,0 +1,171 @@
+"""The car's slip loops: NARMA-L2 with an exogenous speed input, the records it is fitted on,
+the scored slip metric against hand-computed logs, and the registered controllers in closed
+loop on the car (estimates only unless the oracle is named)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mjslip.cli import main
+from mjslip.controllers import car_loops
+from mjslip.controllers.narma_l2 import NarmaL2, random_hold_inputs
+from mjslip.errors import UserError
+from mjslip.protocols.scenario import load
+from mjslip.runs import metrics, run
+from mjslip.runs.plan import make_plan
+
+
+def scheduled_plant(n, seed=0):
+    """y(k+1) = 0.6 y(k) + 2 u(k) / w(k): the input's gain scales with 1 / w (a wheel's slip
+    dynamics scale with 1 / vx)."""
+    rng = np.random.default_rng(seed)
+    u = random_hold_inputs(n, (-1.0, 1.0), (2, 10), rng)
+    w = random_hold_inputs(n, (2.0, 10.0), (20, 60), rng)
+    y = np.zeros(n)
+    for k in range(n - 1):
+        y[k + 1] = 0.6 * y[k] + 2.0 * u[k] / w[k]
+    return u, y, w
+
+
+def test_exogenous_input_schedules_the_gain():
+    u, y, w = scheduled_plant(3000)
+    kw = dict(n_y=1, n_u=1, hidden=6, d=1, u_limits=(-1, 1), y_limits=(-2, 2))
+    with_w = NarmaL2(n_w=1, w_limits=((0.0, 12.0),), **kw).fit(u, y, w[:, None])
+    without = NarmaL2(**kw).fit(u, y)
+    assert with_w.record["test_r2"] > 0.999 > without.record["test_r2"]
+    # The law inverts the scheduled gain: from y = 0, reaching r = 0.2 at w = 4 needs u = 0.4.
+    assert with_w.control([0.0], [0.0], 0.2, w=[4.0]) == pytest.approx(0.4, abs=0.02)
+
+
+def test_records_never_span_two_experiments_and_outputs_out_of_range_are_left_out():
+    ctl = NarmaL2(n_y=2, n_u=1, hidden=1, d=2, u_limits=(-1, 1), y_limits=(-1, 1))
+    a, b = np.zeros(70), np.zeros(60)
+    phi, _, _ = ctl.regressors([a, b], [a, b])
+    # Each record gives len - max(n_y - 1, n_u) - d samples.
+    assert len(phi) == (70 - 1 - 2) + (60 - 1 - 2)
+    y = np.zeros(70)
+    y[20] = 5.0  # outside y_limits: every window that contains sample 20 is dropped
+    phi, _, _ = ctl.regressors(np.zeros(70), y)
+    # Windows k-1 .. k+2 containing 20: k = 18 .. 21.
+    assert len(phi) == 67 - 4
+
+
+def test_bad_exogenous_settings_are_refused():
+    with pytest.raises(UserError, match="n_w"):
+        NarmaL2(n_w=1)
+    ctl = NarmaL2(n_w=1, w_limits=((0, 1),))
+    with pytest.raises(UserError, match="w has 0 columns"):
+        ctl.fit(np.zeros(500), np.zeros(500))
+
+
+def test_slip_metric_against_a_hand_computed_log():
+    plan = make_plan(load("straight-accel-low-mu"))
+    ep = run.simulate(plan).as_dict()
+    log = {k: v.copy() for k, v in ep.items()}
+    t = log["t_s"]
+    driving = (t >= plan.scenario.reference.full_drive_from_s) & (log["vx_mps"] > 3.0)
+    for w in ("fl", "fr", "rl", "rr"):
+        log[f"slip_ratio_{w}"][:] = 0.0
+        log[f"slip_ratio_{w}"][driving] = 0.3  # 0.2 above the 0.1 target throughout
+    out = metrics.slip_control(log, plan)
+    assert out["slip_rms_error"] == pytest.approx(0.3 - car_loops.TRACTION_TARGET)
+    assert out["max_wheel_locked_s"] == 0.0
+
+
+@pytest.fixture(scope="module")
+def accel_runs():
+    out = {}
+    for controller, estimator in (("driver", None), ("pid", None), ("narma-l2", None),
+                                  ("narma-l2", "oracle")):
+        plan = make_plan(load("straight-accel-low-mu"), 0, controller, estimator)
+        episode = run.simulate(plan)
+        out[controller, estimator] = (plan, run.summary(plan, episode))
+    return out
+
+
+def test_slip_controllers_run_on_estimates_unless_the_oracle_is_named(accel_runs):
+    plan, summary = accel_runs["narma-l2", None]
+    assert plan.estimator == car_loops.DEFAULT_ESTIMATOR
+    assert summary["estimator"]["oracle"] is False
+    assert summary["estimator"]["name"] == "narx-slip"
+    _, oracle = accel_runs["narma-l2", "oracle"]
+    assert oracle["estimator"]["oracle"] is True
+
+
+def test_traction_control_holds_the_slip_the_driver_alone_spins_past(accel_runs):
+    driver = accel_runs["driver", None][1]["metrics"]
+    for key in (("pid", None), ("narma-l2", None)):
+        scores = accel_runs[key][1]["metrics"]
+        assert scores["slip_rms_error"] < 0.5 * driver["slip_rms_error"]
+        assert scores["max_abs_slip_ratio"] < 1.0 < driver["max_abs_slip_ratio"]
+
+
+def test_controller_identify_refuses_unknown_loops_and_eval_prints_scores(tmp_path, capsys):
+    assert main(["controller", "identify", "narma-l2", str(tmp_path), "--out",
+                 str(tmp_path / "m"), "--loops", "steer"]) == 2
+    assert "--loops: unknown steer; allowed: traction, braking, yaw" in capsys.readouterr().err
+    assert main(["controller", "eval", "pid", "straight-accel-low-mu", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["estimator"] == "narx-slip"
+    assert result["summary"][0]["slip_rms_error"]["median"] < 0.2
+
+
+def lagging(y, u, u_prev):
+    """y(k+1): the input acts more through u(k-1) than through u(k), so the plain NARMA-L2
+    inverse u(k) = (r - 0.7 y - 0.4 u(k-1)) / 0.1 has a pole at -4 (unstable)."""
+    return 0.7 * np.tanh(y) + 0.1 * u + 0.4 * u_prev
+
+
+def lagging_record(n, seed=0):
+    u = random_hold_inputs(n, (-1.0, 1.0), (5, 30), np.random.default_rng(seed))
+    y = np.zeros(n)
+    for k in range(1, n - 1):
+        y[k + 1] = lagging(y[k], u[k], u[k - 1])
+    return u, y
+
+
+def track(ctl, steps=300):
+    r = np.where((np.arange(steps) // 100) % 2 == 0, 0.5, -0.5)
+    y, u = [0.0], [0.0]
+    for k in range(steps - 1):
+        uk = ctl.control(y[-ctl.n_y:], u[-max(ctl.n_u, 1):], r[k])
+        y.append(lagging(y[-1], uk, u[-1]))
+        u.append(uk)
+    return np.array(y), np.array(u), r
+
+
+def test_held_input_form_controls_a_plant_whose_plain_inverse_is_unstable():
+    u, y = lagging_record(4000)
+    plain = NarmaL2(n_y=1, n_u=1, hidden=4, d=1, u_limits=(-1, 1), y_limits=(-3, 3)).fit(u, y)
+    held = NarmaL2(n_y=1, n_u=0, hidden=4, d=4, u_limits=(-1, 1), y_limits=(-3, 3),
+                   held_input=True).fit(u, y)
+    y_p, u_p, r = track(plain)
+    y_h, u_h, _ = track(held)
+    settled = (np.arange(len(r)) % 100) >= 30
+    # The plain law chatters between its limits; the held form settles on the reference.
+    assert np.mean(np.abs(np.diff(u_p)) > 1.0) > 0.3
+    assert np.sqrt(np.mean((y_h[settled] - r[settled]) ** 2)) < 0.05
+    assert np.mean(np.abs(np.diff(u_h)) > 1.0) < 0.05
+
+
+def test_quick_experiment_writes_every_table_and_figure(tmp_path):
+    from mjslip.lab.slip_control import experiment
+    tables = experiment.run_experiment(tmp_path, quick=True, workers=1)
+    for name in ("report.md", "tables.json", "identification_regression.png",
+                 "identification_mse.png", "closed_loop_slip.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert set(tables["identification"]) == {"traction", "braking", "yaw"}
+    configs = {(r["controller"], r["feedback"]) for r in tables["runs"]}
+    assert configs == {("driver", "estimated"), ("pid", "estimated"), ("narma-l2", "estimated"),
+                       ("pid", "oracle"), ("narma-l2", "oracle")}
+    # Every goal of the issue is judged, met or not, with the value it was judged on.
+    goals = [g["goal"] for g in tables["goals"]]
+    assert sum("identification" in g for g in goals) == 3
+    assert any("straight-accel-low-mu" in g for g in goals)
+    assert any("straight-braking" in g for g in goals)
+    assert any("double-lane-change" in g for g in goals)
+    report = (tmp_path / "report.md").read_text()
+    assert "R = 0.999" in report and "| double-lane-change | 50 | 0.6 | narma-l2 |" in report
