@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from mjslip.constants import GRAVITY_MPS2, WHEELS
+from mjslip.errors import UserError
 from mjslip.vehicle.params import FRONT
 
 TRACTION_TARGET = 0.1
@@ -59,10 +60,22 @@ class YawReference:
         return min(max(r, -cap), cap)
 
 
-def slip_estimates(estimates) -> np.ndarray | None:
-    """The four estimated slip ratios, or None when the estimator gives none."""
+def require_slip_estimates(plan, controller: str) -> None:
+    """Refuse, before the run, an estimator that gives no slip ratios to feed back."""
+    from mjslip import estimators  # the doors' layer: imported when a plan is built
+
+    name = plan.estimator or DEFAULT_ESTIMATOR  # a plan built for another controller
+    if SLIP_COLUMNS[0] not in estimators.resolve(name).outputs:
+        raise UserError(f"controller {controller}: estimator {name!r} gives no slip "
+                        "ratios to feed back; use one with slip_ratio_hat_* (narx-slip, "
+                        "default, oracle)")
+
+
+def slip_estimates(estimates, controller: str) -> np.ndarray:
+    """The four estimated slip ratios (UserError when the run's estimator gives none)."""
     if SLIP_COLUMNS[0] not in estimates:
-        return None
+        raise UserError(f"controller {controller}: the estimator gives no slip ratios (use "
+                        "one with slip_ratio_hat_*, e.g. narx-slip or oracle)")
     return np.array([estimates[c] for c in SLIP_COLUMNS])
 
 

@@ -65,16 +65,15 @@ class SlipLaw:
         self.min_speed_mps = max(car_loops.MIN_SPEED_MPS, float(low))
         self.y = np.zeros((len(wheels), model.n_y))
         self.u = np.zeros((len(wheels), model.n_u))
+        self.w = np.zeros((len(wheels), 1))
 
     def observe(self, slip: np.ndarray) -> None:
         self.y[:, :-1] = self.y[:, 1:]
         self.y[:, -1] = slip[self.wheels]
 
     def output(self, target: float, vx: float) -> np.ndarray:
-        m = self.model
-        phi = m.regressor_batch(self.y, self.u, np.full((len(self.wheels), 1), vx))
-        f, g = m.f_g_batch(phi)
-        return np.clip((target - f) / g, *m.u_limits)
+        self.w[:] = vx
+        return self.model.control_batch(self.y, self.u, self.w, target)
 
     def applied(self, torque: np.ndarray) -> None:
         if self.model.n_u:
@@ -86,11 +85,13 @@ class SlipLaw:
 class NarmaL2Car:
     name = "narma-l2"
     description = ("NARMA-L2 traction and braking slip control per wheel on the estimator's slip "
-                   "ratios (identified per vehicle), over the scenario's driver")
+                   "ratios and yaw-rate steering on the gyro (identified per vehicle), over the "
+                   "scenario's driver")
     oracle = False
     default_estimator = car_loops.DEFAULT_ESTIMATOR
 
     def __init__(self, plan, seed: int = 0):
+        car_loops.require_slip_estimates(plan, self.name)
         self.driver = Driver(plan, seed)
         p = self.params = plan.params
         directory = model_dir(plan.scenario.vehicle)
@@ -115,12 +116,9 @@ class NarmaL2Car:
 
     def act(self, t_s, readings, estimates):
         steer, torque = self.driver.act(t_s, readings, estimates)
-        slip = car_loops.slip_estimates(estimates)
+        slip = car_loops.slip_estimates(estimates, self.name)
         vx = readings["sensor_vx_mps"]
         torque = np.clip(torque, -self.params.wheel_torque_max_nm, self.params.wheel_torque_max_nm)
-        if slip is None:
-            raise UserError("controller narma-l2: the estimator gives no slip ratios "
-                            "(use one with slip_ratio_hat_*, e.g. narx-slip or oracle)")
         none = np.zeros(4, bool)
         for loop, law in self.laws.items():
             law.observe(slip)

@@ -118,6 +118,7 @@ class NarmaL2:
                             "allowed: an integer >= 0 and one (lo, hi) pair per exogenous input")
         self.w_limits = tuple(_limits(pair, "w_limits") for pair in self.w_limits)
         self._compiled = None
+        self._folded = None
 
     # --- normalisation and regressors ----------------------------------------------------
     def _nu(self, u):
@@ -270,7 +271,7 @@ class NarmaL2:
                                      torch.from_numpy(p0), LMOptions(max_epochs=self.max_epochs),
                                      val_residual_fn=lambda p: residual(p, val_rows))
         self.params = result.params.numpy().copy()
-        self._compiled = None
+        self._compiled = self._folded = None
         pred = self._predict_n(phi, uk)
         test, val = split.test, split.val
         # Validation targets and predictions in plant units, for a regression plot (not saved).
@@ -322,6 +323,49 @@ class NarmaL2:
         g = self.sign * (G_MIN + np.logaddexp(hidden[:, h:] @ wg2 + bg2, 0.0))
         # y = ylo + (yn + 1) scale with yn = f + g un and un = u_gain u - u_off - 1
         return ylo + (f - g + 1.0) * scale - g * scale * u_off, g * scale * u_gain
+
+    def control_batch(self, y_hist: np.ndarray, u_hist: np.ndarray, w: np.ndarray | None,
+                      r) -> np.ndarray:
+        """The law for B loops at once (the car's four wheels): y_hist (B, n_y) and u_hist
+        (B, n_u) exactly n_y and n_u samples, newest last; w (B, n_w); r scalar or (B,).
+        The same numbers as ``control`` per row, with the normalisation and the histories'
+        order folded into the first layer (the per-tick path: about 15 numpy calls)."""
+        if self._folded is None:
+            self._fold()
+        w1, b1, wf2, bf2, wg2, bg2, h, f_off, f_scale, g_scale, g_in_f = self._folded
+        (ylo, yhi), (ulo, uhi) = self.y_limits, self.u_limits
+        # np.minimum/maximum, not np.clip: a few us less per call on these tiny arrays.
+        parts = [np.minimum(np.maximum(y_hist, ylo), yhi), u_hist]
+        if self.n_w:
+            parts.append(w)
+        hidden = np.tanh(np.concatenate(parts, axis=1) @ w1 + b1)
+        g = self.sign * (G_MIN + np.logaddexp(hidden[:, h:] @ wg2 + bg2, 0.0))
+        f = f_off + (hidden[:, :h] @ wf2 + bf2 - g * g_in_f) * f_scale  # f_g_batch's f
+        return np.minimum(np.maximum((r - f) / (g * g_scale), ulo), uhi)
+
+    def _fold(self) -> None:
+        self.f_g_batch(np.zeros((1, self.n_inputs)))  # compiles the plant-unit constants
+        w = self._unpack(self.params, np)
+        (ylo, yhi), (ulo, uhi) = self.y_limits, self.u_limits
+        a = [2.0 / (yhi - ylo)] * self.n_y + [2.0 / (uhi - ulo)] * self.n_u
+        c = ([-2.0 * ylo / (yhi - ylo) - 1.0] * self.n_y
+             + [-2.0 * ulo / (uhi - ulo) - 1.0] * self.n_u)
+        for lo, hi in self.w_limits:
+            a.append(2.0 / (hi - lo))
+            c.append(-2.0 * lo / (hi - lo) - 1.0)
+        # phi (newest first) column j reads raw column perm[j] of [y oldest..newest, u ..., w].
+        perm = ([self.n_y - 1 - i for i in range(self.n_y)]
+                + [self.n_y + self.n_u - 1 - i for i in range(self.n_u)]
+                + [self.n_y + self.n_u + i for i in range(self.n_w)])
+        stacked = np.vstack([w["wf1"], w["wg1"]])
+        raw = np.empty_like(stacked)
+        raw[:, perm] = stacked * np.array(a)
+        bias = np.concatenate([w["bf1"], w["bg1"]]) + stacked @ np.array(c)
+        _, _, _, _, _, _, _, scale, u_off, u_gain, _ = self._compiled
+        # f_plant = ylo + (f - g + 1) scale - g scale u_off = (ylo + scale) + (f - g (1 + u_off)) scale
+        self._folded = (np.ascontiguousarray(raw.T), bias, w["wf2"], float(w["bf2"]),
+                        w["wg2"], float(w["bg2"]), self.hidden, ylo + scale, scale,
+                        u_gain * scale, 1.0 + u_off)
 
     def regressor_batch(self, y_hist: np.ndarray, u_hist: np.ndarray,
                         w: np.ndarray | None = None) -> np.ndarray:

@@ -40,11 +40,13 @@ KI_YAW = 0.0
 class Pid:
     name = "pid"
     description = ("PI slip control per wheel (traction on the driven wheels, braking on all four, "
-                   "anti-windup) on the estimator's slip ratios, over the scenario's driver")
+                   "anti-windup) on the estimator's slip ratios, over the scenario's driver (its "
+                   "yaw-rate PI tuned to zero gain)")
     oracle = False
     default_estimator = car_loops.DEFAULT_ESTIMATOR
 
     def __init__(self, plan, seed: int = 0, kp: float | None = None, ki: float | None = None):
+        car_loops.require_slip_estimates(plan, self.name)
         self.driver = Driver(plan, seed)
         p = self.params = plan.params
         self.dt = plan.control_dt_s
@@ -66,8 +68,8 @@ class Pid:
         steer = self._steer(steer, readings)
         limit = self.params.wheel_torque_max_nm
         torque = np.clip(torque, -limit, limit)
-        slip = car_loops.slip_estimates(estimates)
-        if slip is None or readings["sensor_vx_mps"] <= car_loops.MIN_SPEED_MPS:
+        slip = car_loops.slip_estimates(estimates, self.name)
+        if readings["sensor_vx_mps"] <= car_loops.MIN_SPEED_MPS:
             self.integral[:] = 0.0
             return steer, torque
         traction = (torque > 0) & self.driven

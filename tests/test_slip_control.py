@@ -169,3 +169,24 @@ def test_quick_experiment_writes_every_table_and_figure(tmp_path):
     assert any("double-lane-change" in g for g in goals)
     report = (tmp_path / "report.md").read_text()
     assert "R = 0.999" in report and "| double-lane-change | 50 | 0.6 | narma-l2 |" in report
+
+
+def test_a_slip_controller_without_slip_estimates_is_refused_before_the_run(capsys, tmp_path):
+    for controller in ("pid", "narma-l2"):
+        out = tmp_path / controller
+        assert main(["run", "straight-braking", "--controller", controller, "--estimator",
+                     "ekf", "--no-plots", "--out", str(out)]) == 2
+        assert (f"controller {controller}: estimator 'ekf' gives no slip ratios"
+                in capsys.readouterr().err)
+        assert not out.exists()
+
+
+def test_the_batched_law_of_the_car_loops_is_the_single_law_row_by_row():
+    u, y, w = scheduled_plant(3000)
+    ctl = NarmaL2(n_y=2, n_u=2, hidden=4, d=1, u_limits=(-1, 1), y_limits=(-2, 2), n_w=1,
+                  w_limits=((0.0, 12.0),)).fit(u, y, w[:, None])
+    rng = np.random.default_rng(3)
+    ys, us, ws = rng.uniform(-3, 3, (5, 2)), rng.uniform(-1, 1, (5, 2)), rng.uniform(2, 10, (5, 1))
+    batch = ctl.control_batch(ys, us, ws, 0.3)
+    one = [ctl.control(ys[i], us[i], 0.3, w=ws[i]) for i in range(5)]
+    np.testing.assert_allclose(batch, one, rtol=0, atol=1e-12)

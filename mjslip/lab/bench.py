@@ -10,7 +10,9 @@ excluded by one untimed warm-up run.
 bare_step_rtf: ``mujoco.rollout`` stepping the same compiled model from the
 same initial state (``CarPhysics.reset``) for the same number of physics
 steps: no tyre forces, no Python per step. ``ratio`` = closed / bare is the
-share of bare MuJoCo speed the closed loop keeps.
+share of bare MuJoCo speed the closed loop keeps. ``narma_closed_loop_rtf`` and
+``narma_ratio``: the same drive by ``narma-l2`` with its estimator (``narx-slip``), the
+learned parts' cost included.
 
 Both figures are medians over ``repeats`` timed runs, the two kinds
 interleaved; ``*_cpu`` are the same from process CPU time. Everything runs
@@ -105,6 +107,7 @@ def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
         raise UserError(f"--repeats {repeats}: allowed: 1 or more")
     sc = scenario_mod.load(SCENARIO, sets=[f"duration_s={DURATION_S:g}"])
     plan = make_plan(sc)
+    narma_plan = make_plan(sc, controller="narma-l2")
     car = CarPhysics(plan.world)
     dt = car.timestep_s
 
@@ -115,16 +118,18 @@ def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
     mujoco.mj_getState(car.model, car.data, state0, spec)
     bare_data = mujoco.MjData(car.model)
 
-    closed, bare = [], []  # (wall s, CPU s) per repeat
+    closed, bare, narma = [], [], []  # (wall s, CPU s) per repeat
     with tempfile.TemporaryDirectory(prefix="mjslip-bench-") as tmp:
         # Warm-up (numba compile or cache load, first parquet write), untimed.
         nstep, _, _ = _closed_loop_once(plan, Path(tmp) / "warm-up")
+        _closed_loop_once(narma_plan, Path(tmp) / "warm-up-narma")
         state_out = np.empty((1, nstep, state0.size))
         sensor_out = np.empty((1, nstep, car.model.nsensordata))
         _bare_once(car.model, bare_data, state0, nstep, state_out, sensor_out)
         # Interleaved, so a change in machine load hits both alike.
         for i in range(repeats):
             closed.append(_closed_loop_once(plan, Path(tmp) / f"run{i}")[1:])
+            narma.append(_closed_loop_once(narma_plan, Path(tmp) / f"narma{i}")[1:])
             bare.append(_bare_once(car.model, bare_data, state0, nstep, state_out, sensor_out))
 
     sim_s = nstep * dt
@@ -142,6 +147,8 @@ def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
         "closed_loop_rtf": round(closed_rtf, 2),
         "bare_step_rtf": round(bare_rtf, 2),
         "ratio": round(closed_rtf / bare_rtf, 4),
+        "narma_closed_loop_rtf": round(rtf(narma, 0), 2),
+        "narma_ratio": round(rtf(narma, 0) / bare_rtf, 4),
         # The same from process CPU time (excludes time descheduled by other load).
         "closed_loop_rtf_cpu": round(closed_cpu, 2),
         "bare_step_rtf_cpu": round(bare_cpu, 2),

@@ -14,7 +14,8 @@ estimator_step_us: per registered estimator, the median wall time of one
 (trained estimators with their shipped models), after one untimed pass.
 
 controller_step_us: the learned parts of ``narma-l2`` per tick (its estimator's ``step``
-plus every identified slip loop's NARMA-L2 law for its wheels, not the reference driver),
+plus every identified loop's NARMA-L2 law: the slip loops for their wheels and the yaw
+loop, not the reference driver),
 median over the ticks of a logged ``straight-accel-low-mu`` run of that controller, after
 one untimed pass.
 """
@@ -92,10 +93,12 @@ def controller_step() -> dict:
     columns = run_mod.simulate(plan).as_dict()
     est = estimators.make(plan.estimator, estimators.EstimatorContext(plan.params,
                                                                       plan.control_dt_s))
-    laws = narma_car.NarmaL2Car(plan).laws.values()
+    controller = narma_car.NarmaL2Car(plan)
+    laws = list(controller.laws.values())
+    yaw = controller.yaw
     rows = estimators.inputs_of(columns, est.inputs)
-    vx = columns["sensor_vx_mps"]
-    torque = np.zeros(4)
+    vx, r = columns["sensor_vx_mps"], columns["imu_yaw_rate_radps"]
+    torque, steer = np.zeros(4), np.zeros(1)
     for _ in range(2):
         est.reset()
         times = np.empty(len(rows))
@@ -106,6 +109,11 @@ def controller_step() -> dict:
                 law.observe(slip)
                 torque[law.wheels] = law.output(car_loops.TRACTION_TARGET, vx[k])
                 law.applied(torque)
+            if yaw is not None:
+                yaw.observe(r[k:k + 1])
+                steer[:] = yaw.output(0.0, vx[k])
+                yaw.applied(steer)
             times[k] = time.perf_counter() - t0
+    loops = [law.model.record.get("loop") for law in laws] + ["yaw"] * (yaw is not None)
     return {"controller_step_us": round(float(np.median(times)) * 1e6, 2),
-            "controller_step_loops": [law.model.record.get("loop") for law in laws]}
+            "controller_step_loops": loops}

@@ -12,7 +12,9 @@ classical baselines.
    their spread in ``report.md``.
 4. The issue's goals, each with its verdict.
 
-Runs execute in ``workers`` processes; each prints a progress line on stderr.
+Runs execute in ``workers`` processes; each prints a progress line on stderr. A run whose
+simulation diverges (the car left the road) is a row with its error and ``lost_control``
+1, not the end of the experiment.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 
 from mjslip.constants import GRAVITY_MPS2
 from mjslip.controllers import narma_car
-from mjslip.errors import UserError
+from mjslip.errors import SimulationDiverged, UserError
 from mjslip.lab.slip_control import identify
 from mjslip.protocols.scenario import load
 from mjslip.runs import metrics, run
@@ -85,10 +87,15 @@ def score_run(job: tuple) -> dict:
     plan = make_plan(load(scenario, speed_kmh=speed, mu=mu, vehicle=vehicle), seed, controller,
                      estimator)
     t0 = time.perf_counter()
-    episode = run.simulate(plan)
-    m = metrics.compute(episode.as_dict(), plan)
-    m["time_to_speed_s"] = time_to_speed(episode.as_dict(), plan)
-    return {"scenario": scenario, "speed_kmh": float(plan.scenario.speed_kmh),
+    error = None
+    try:
+        episode = run.simulate(plan)
+    except SimulationDiverged as exc:  # the car left the road: control was lost
+        m, error = {"lost_control": 1.0}, str(exc)
+    else:
+        m = metrics.compute(episode.as_dict(), plan)
+        m["time_to_speed_s"] = time_to_speed(episode.as_dict(), plan)
+    return {"error": error,"scenario": scenario, "speed_kmh": float(plan.scenario.speed_kmh),
             "mu": float(plan.scenario.road.mu), "seed": seed, "controller": controller,
             "feedback": "oracle" if estimator == "oracle" else "estimated",
             "estimator": plan.estimator, "wall_s": time.perf_counter() - t0,

@@ -98,8 +98,9 @@ def write(out: Path, tables: dict, histories: dict, configs) -> None:
                      f"({r['best_epoch']}) | {r['samples']} |")
     lines += ["", "Seed 000 reports R = 0.999 and a best validation MSE of 5.8e-10 (its units "
               "and signals are not stated). Table 1 settings used: 6 hidden units, 2 delayed "
-              "plant outputs; its 1 delayed controller output is kept where the loop's "
-              "actuator allows (see the README), its input and output limits are replaced by "
+              "plant outputs. Not used: its 1 delayed controller output (n_u follows each loop's "
+              "actuator: the brakes' dead time, the steering's extended horizon; README), its "
+              "input and output limits, replaced by "
               "the car's (torque, steering angle, slip ratio); its 6 epochs and delayed "
               "reference inputs belong to a model-reference controller and do not apply.", "",
               "## Closed loop (median [min, max] over seeds)", "",
