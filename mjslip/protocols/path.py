@@ -182,7 +182,14 @@ class Path:
         return float(s_new), float(lateral)
 
     def first_crossing(self, spacing_m: float = 2.0) -> tuple[float, float] | None:
-        """Arc lengths (s_a, s_b) of the first self-crossing found, or None."""
+        """Arc lengths (s_a, s_b) of the first self-crossing found (the smallest s_a, then
+        s_b), or None.
+
+        The path is cut into chords of about ``spacing_m``; only chords whose midpoints share
+        a grid cell, or sit in neighbouring cells, can cross (a cell is as wide as the
+        longest chord), so the work and memory grow with the number of chords, not its
+        square: a 100 km road is a few hundred thousand pairs, not 10^9.
+        """
         idx = np.unique(np.append(np.searchsorted(self.s, np.arange(0, self.length_m, spacing_m)),
                                   len(self.s) - 1))
         p = np.stack([self.x[idx], self.y[idx]], axis=1)
@@ -191,18 +198,46 @@ class Path:
         if n < 3:
             return None
         d = b - a
-        # Segment i against segment j: solve a_i + t d_i = a_j + u d_j.
-        cross = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
-        diff = a[None, :, :] - a[:, None, :]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (diff[..., 0] * d[None, :, 1] - diff[..., 1] * d[None, :, 0]) / cross
-            u = (diff[..., 0] * d[:, None, 1] - diff[..., 1] * d[:, None, 0]) / cross
-        hit = (t > 0) & (t < 1) & (u > 0) & (u < 1)
-        gap = np.abs(np.arange(n)[:, None] - np.arange(n)[None, :])
+        cell = max(float(np.max(np.hypot(d[:, 0], d[:, 1]))), 1e-9)
+        keys = np.floor((a + b) / 2 / cell).astype(np.int64)
+        order = np.lexsort((keys[:, 1], keys[:, 0]))
+        sorted_keys = keys[order]
+        pairs_i, pairs_j = [], []
+        for ox in (-1, 0, 1):
+            for oy in (-1, 0, 1):
+                target = keys + np.array([ox, oy])
+                lo = _search_rows(sorted_keys, target, "left")
+                hi = _search_rows(sorted_keys, target, "right")
+                counts = hi - lo
+                if not counts.any():
+                    continue
+                i = np.repeat(np.arange(n), counts)
+                starts = np.repeat(lo, counts)
+                within = np.arange(len(i)) - np.repeat(np.cumsum(counts) - counts, counts)
+                pairs_i.append(i)
+                pairs_j.append(order[starts + within])
+        i, j = np.concatenate(pairs_i), np.concatenate(pairs_j)
+        gap = np.abs(i - j)
         far = gap > 1
-        if self.closed:  # the last segment joins the first
+        if self.closed:  # the last chord joins the first
             far &= gap < n - 1
-        i, j = np.nonzero(hit & far)
-        if not len(i):
+        i, j = i[far], j[far]
+        # Chord i against chord j: solve a_i + t d_i = a_j + u d_j.
+        cross = d[i, 0] * d[j, 1] - d[i, 1] * d[j, 0]
+        diff = a[j] - a[i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (diff[:, 0] * d[j, 1] - diff[:, 1] * d[j, 0]) / cross
+            u = (diff[:, 0] * d[i, 1] - diff[:, 1] * d[i, 0]) / cross
+        hit = (t > 0) & (t < 1) & (u > 0) & (u < 1)
+        if not hit.any():
             return None
-        return float(self.s[idx[i[0]]]), float(self.s[idx[j[0]]])
+        i, j = i[hit], j[hit]
+        first = np.lexsort((j, i))[0]
+        return float(self.s[idx[i[first]]]), float(self.s[idx[j[first]]])
+
+
+def _search_rows(sorted_keys: np.ndarray, targets: np.ndarray, side: str) -> np.ndarray:
+    """np.searchsorted for rows (x, y) of int64 keys sorted lexicographically."""
+    packed = sorted_keys[:, 0].astype(np.float64) * 2.0 ** 32 + sorted_keys[:, 1]
+    wanted = targets[:, 0].astype(np.float64) * 2.0 ** 32 + targets[:, 1]
+    return np.searchsorted(packed, wanted, side=side)

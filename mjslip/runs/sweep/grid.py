@@ -41,20 +41,30 @@ def parse_floats(flag: str, text: str) -> list[float]:
     return values
 
 
+MAX_SEEDS = 10_000
+"""The most seeds one option may name (checked before any list is built)."""
+MAX_GRID_EPISODES = 100_000
+"""The most episodes one grid may have (scenarios x speeds x mu x seeds)."""
+
+
 def parse_seeds(flag: str, text: str) -> list[int]:
-    """'0,1,5-7' -> [0, 1, 5, 6, 7]: non-negative integers and inclusive ranges."""
-    values: list[int] = []
+    """'0,1,5-7' -> [0, 1, 5, 6, 7]: non-negative integers and inclusive ranges, at most
+    ``MAX_SEEDS`` of them."""
+    values: dict[int, None] = {}
     for item in _items(flag, text):
         low, sep, high = item.partition("-")
         try:
-            span = range(int(low), int(high) + 1) if sep else [int(item)]
+            span = range(int(low), int(high) + 1) if sep else range(int(item), int(item) + 1)
         except ValueError:
             raise UserError(f"{flag} {text!r}: {item!r} is not a non-negative integer or a "
                             "range A-B; expected e.g. 0,1,5-9") from None
         if sep and not span:
             raise UserError(f"{flag} {text!r}: empty range {item!r}")
-        values += [s for s in span if s not in values]
-    return values
+        if len(span) + len(values) > MAX_SEEDS:
+            raise UserError(f"{flag} {text!r}: more than {MAX_SEEDS} seeds; allowed: at most "
+                            f"{MAX_SEEDS}")
+        values.update(dict.fromkeys(span))
+    return list(values)
 
 
 def _number_text(x: float) -> str:
@@ -133,6 +143,11 @@ def grid_points(scenarios: list[str], speeds: list[float] | None, mus: list[floa
     """
     if not scenarios:
         raise UserError("sweep: no scenario given")
+    size = (len(dict.fromkeys(scenarios)) * len(speeds or [None]) * len(mus or [None])
+            * len(seeds))
+    if size > MAX_GRID_EPISODES:
+        raise UserError(f"sweep: the grid has {size} episodes; allowed: at most "
+                        f"{MAX_GRID_EPISODES} (split it into several sweeps)")
     if any(s < 0 for s in seeds):
         raise UserError(f"--seeds: {min(seeds)} is negative; allowed: integers >= 0")
     controllers.REGISTRY.get(controller)

@@ -1,0 +1,83 @@
+"""Memory and time linear in the length of the road and the run (issue 12, item 6): the
+self-crossing check on a hand-made path, and a 100 km road and a 1200 s run under 1 GB of
+peak resident memory, measured in a subprocess (``ru_maxrss``)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mjslip.protocols.path import Path
+
+PEAK_RSS_LIMIT_MB = 1024.0
+
+
+def polyline(points, step=0.1):
+    xs, ys = [], []
+    for (x0, y0), (x1, y1) in zip(points[:-1], points[1:]):
+        n = max(int(np.hypot(x1 - x0, y1 - y0) / step), 1)
+        xs.append(np.linspace(x0, x1, n, endpoint=False))
+        ys.append(np.linspace(y0, y1, n, endpoint=False))
+    xs.append([points[-1][0]])
+    ys.append([points[-1][1]])
+    return Path.from_xy(np.concatenate(xs), np.concatenate(ys))
+
+
+def test_first_crossing_finds_the_hand_computed_crossing():
+    # Out along x, up, back, then down through the first leg at (51, 0): s = 51 and 249.
+    path = polyline([(0, 0), (100, 0), (100, 50), (51, 50), (51, -50)])
+    s_a, s_b = path.first_crossing(spacing_m=2.0)
+    assert 49.0 <= s_a <= 51.0 and 247.0 <= s_b <= 249.0
+    assert polyline([(0, 0), (100, 0), (100, 50), (60, 50)]).first_crossing() is None
+
+
+def peak_rss_mb(code: str) -> dict:
+    script = code + ("\nimport resource, json\nprint(json.dumps({'rss_mb': resource.getrusage("
+                     "resource.RUSAGE_SELF).ru_maxrss / 1024}))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_100_km_road_is_checked_within_the_memory_bound(tmp_path):
+    toml = tmp_path / "long.toml"
+    toml.write_text('name = "long"\nduration_s = 5.0\nspeed_kmh = 100.0\n[road]\nmu = 1.0\n'
+                    '[[road.segments]]\nkind = "straight"\nlength_m = 100000.0\n')
+    result = peak_rss_mb(f"from mjslip.protocols.scenario import load\n"
+                         f"sc = load({str(toml)!r})\nassert sc.centreline().length_m > 99999")
+    assert result["rss_mb"] < PEAK_RSS_LIMIT_MB
+
+
+@pytest.mark.parametrize("duration_s", [1200.0])
+def test_a_long_run_completes_within_the_memory_bound(duration_s):
+    # Path following: driven open loop, `straight` drifts off its road in about 130 s at
+    # 100 km/h (a verdict, "left the road"), not a memory question.
+    result = peak_rss_mb(
+        "from mjslip.protocols.scenario import load\n"
+        "from mjslip.runs.plan import make_plan\n"
+        "from mjslip.runs import run\n"
+        f"plan = make_plan(load('straight', speed_kmh=100.0, sets=['duration_s={duration_s}', "
+        "'reference.kind=path']))\n"
+        "episode = run.simulate(plan)\n"
+        f"assert abs(episode.sim_time_s - {duration_s}) < 0.02\n")
+    assert result["rss_mb"] < PEAK_RSS_LIMIT_MB
+
+
+def test_a_seed_range_or_grid_beyond_the_documented_maximum_is_refused_before_allocating(
+        tmp_path, capsys):
+    from mjslip.cli import main
+    from mjslip.runs.sweep import grid
+    out = tmp_path / "sweep"
+    assert main(["sweep", "straight", "--seeds", "0-99999999999999", "--out", str(out)]) == 2
+    assert f"more than {grid.MAX_SEEDS} seeds" in capsys.readouterr().err
+    speeds = ",".join(str(v) for v in range(10, 120, 10))  # 11 speeds x 10 000 seeds
+    assert main(["sweep", "straight", "--seeds", f"0-{grid.MAX_SEEDS - 1}", "--speeds", speeds,
+                 "--out", str(out)]) == 2
+    assert "the grid has 110000 episodes; allowed: at most 100000" in capsys.readouterr().err
+    assert not out.exists()
+    assert grid.parse_seeds("--seeds", "3,1-4,2") == [3, 1, 2, 4]
