@@ -5,7 +5,10 @@ file, or with ``directory=True`` a directory), calls ``fill(temporary)``,
 makes it durable unless told not to (fsync of the file, or of every file in
 the directory; a run directory that is cheap to redo skips it) and renames
 it onto the target, then fsyncs the parent directory. If
-``fill`` raises, the temporary is removed and the target is untouched.
+``fill`` raises, the temporary is removed and the target is untouched. A
+temporary's name carries its process id (``.NAME.PID.XXXXXXXX.tmp``): one
+left by a process that was killed is removed by the next write into the
+same directory (``remove_stale``).
 Run directories, sweep episode files and the sweep manifest are all
 written by this one function.
 """
@@ -13,6 +16,7 @@ written by this one function.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -36,6 +40,39 @@ def fsync(path: str | Path, directory: bool = False) -> None:
         os.close(fd)
 
 
+_TEMP = re.compile(r"^\..*\.(\d+)\.[a-z0-9_]{8}\.tmp$")
+
+
+def remove_stale(directory: Path) -> list[Path]:
+    """Remove the temporaries in ``directory`` whose writing process is gone; returns them."""
+    removed = []
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return removed
+    for entry in entries:
+        match = _TEMP.match(entry.name)
+        if match is None or _alive(int(match.group(1))):
+            continue
+        path = Path(entry.path)
+        if entry.is_dir(follow_symlinks=False):
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+        removed.append(path)
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
 def write(target: str | Path, fill: Callable[[Path], None], directory: bool = False,
           durable: bool = True) -> Path:
     """Fill a temporary beside ``target`` and rename it into place (see the module doc).
@@ -45,10 +82,12 @@ def write(target: str | Path, fill: Callable[[Path], None], directory: bool = Fa
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale(target.parent)
+    prefix = f".{target.name}.{os.getpid()}."
     if directory:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=prefix, suffix=".tmp", dir=target.parent))
     else:
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        fd, name = tempfile.mkstemp(prefix=prefix, suffix=".tmp", dir=target.parent)
         os.close(fd)
         tmp = Path(name)
     try:

@@ -69,11 +69,12 @@ def cmd_run(args) -> int:
     from mjslip.runs import logs, run
     from mjslip.runs.plan import make_plan
     sc = _scenario(args)
-    if args.out:
-        logs.check_out_dir(Path(args.out))
+    if args.out is not None:
+        logs.check_out_dir(args.out)
     if not args.video:
         plan = make_plan(sc, args.seed, args.controller, args.estimator)
-        out_dir = Path(args.out) if args.out else run.default_out_dir(plan)
+        out_dir = Path(args.out) if args.out is not None else run.default_out_dir(plan)
+        logs.check_out_dir(out_dir)
         episode = run.simulate(plan)
         info = run.summary(plan, episode)
         run.write_run(out_dir, plan, episode, info, with_plots=not args.no_plots)

@@ -16,6 +16,7 @@ lane is a metric.
 from __future__ import annotations
 
 import dataclasses
+import re
 import tomllib
 from pathlib import Path as FilePath
 from typing import Any
@@ -228,8 +229,16 @@ def _car_table(value, where):
     return dict(value)
 
 
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+"""A scenario name becomes a directory and file name: no separators, no leading dot."""
+
+
 def _check(scenario: Scenario, where: str) -> dict:
     """Check what single fields cannot; returns the car overrides as floats."""
+    if not NAME_PATTERN.fullmatch(scenario.name) or ".." in scenario.name:
+        raise UserError(f"{where}: name={scenario.name!r}; allowed: letters, digits, '.', '_' "
+                        "and '-', starting with a letter or digit, no '..' (it names the run's "
+                        "directory)")
     car = check_car_overrides(scenario.car, where,
                               tyre_model=vehicles.get(scenario.vehicle).tyre_model)
     sim = scenario.sim

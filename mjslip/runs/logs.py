@@ -8,6 +8,8 @@ A log's Parquet schema metadata holds one JSON object under the key
 from __future__ import annotations
 
 import json
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -49,8 +51,13 @@ def jsonable(x):
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
-def check_out_dir(out_dir: Path) -> None:
-    """Refuse an --out that exists and is not empty, or that cannot be created."""
+def check_out_dir(out_dir) -> None:
+    """Refuse an --out that is empty text, exists and is not empty, or cannot be created (a
+    probe directory is made and removed in its nearest existing ancestor, before anything is
+    simulated)."""
+    if str(out_dir).strip() == "":
+        raise UserError("--out '': an empty path; name a directory (or leave --out out for "
+                        "the default under runs/)")
     out_dir = Path(out_dir)
     if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
         raise UserError(f"--out {out_dir}: exists and is not an empty directory; "
@@ -61,3 +68,8 @@ def check_out_dir(out_dir: Path) -> None:
     if not ancestor.is_dir():
         raise UserError(f"--out {out_dir}: {ancestor} is a file, so the directory cannot be "
                         "created")
+    try:
+        probe = tempfile.mkdtemp(prefix=".mjslip-probe.", dir=ancestor)
+    except OSError as exc:
+        raise UserError(f"--out {out_dir}: cannot write in {ancestor} ({exc.strerror})") from None
+    shutil.rmtree(probe, ignore_errors=True)

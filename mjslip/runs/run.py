@@ -9,6 +9,7 @@ run's ``summary.json``; ``write_run`` writes the run directory atomically
 from __future__ import annotations
 
 import dataclasses
+import secrets
 import time
 from pathlib import Path
 
@@ -105,5 +106,7 @@ def write_run(out_dir: Path, plan: RunPlan, episode: Episode, info: dict,
 
 
 def default_out_dir(plan: RunPlan) -> Path:
+    """runs/NAME-seedN-YYYYmmdd-HHMMSS-XXXXXX: the random suffix keeps two runs started in
+    the same second apart."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{plan.name}-seed{plan.seed}-{stamp}"
+    return Path("runs") / f"{plan.name}-seed{plan.seed}-{stamp}-{secrets.token_hex(3)}"

@@ -22,6 +22,8 @@ def cmd_sweep(args) -> int:
     seeds = parse_seeds("--seeds", args.seeds)
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: allowed: 1 or more")
+    if not args.out.strip():
+        raise UserError("--out '': an empty path; name the sweep's directory")
     sets = list(args.set) + ([f"vehicle={args.vehicle}"] if args.vehicle else [])
     points = grid_points(args.scenarios, speeds, mus, seeds, sets, args.controller,
                          args.estimator)
