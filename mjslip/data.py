@@ -70,6 +70,12 @@ def load(out_dir: str | Path, columns: list[str] | None = None,
             continue
         path = verified_path(out_dir, entry)
         _check_schema(path)
+        if columns is not None:
+            present = set(pq.read_schema(path).names)
+            missing = [c for c in columns if c not in present]
+            if missing:
+                raise UserError(f"{path}: no log column {', '.join(map(repr, missing))}; it has "
+                                f"{len(present)} columns, e.g. {', '.join(sorted(present)[:6])}")
         table = pq.read_table(path, columns=columns)
         n = table.num_rows
         p = entry["parameters"]

@@ -1,6 +1,6 @@
 """Memory and time linear in the length of the road and the run (issue 12, item 6): the
 self-crossing check on a hand-made path, and a 100 km road and a 1200 s run under 1 GB of
-peak resident memory, measured in a subprocess (``ru_maxrss``)."""
+peak resident memory, measured in a subprocess (its ``VmHWM``)."""
 
 from __future__ import annotations
 
@@ -36,8 +36,11 @@ def test_first_crossing_finds_the_hand_computed_crossing():
 
 
 def peak_rss_mb(code: str) -> dict:
-    script = code + ("\nimport resource, json\nprint(json.dumps({'rss_mb': resource.getrusage("
-                     "resource.RUSAGE_SELF).ru_maxrss / 1024}))")
+    # VmHWM, the new process image's own high-water mark: ru_maxrss would carry the forking
+    # pytest process's (Linux keeps it across fork and exec).
+    script = code + ("\nimport json\nhwm = [l for l in open('/proc/self/status') if "
+                     "l.startswith('VmHWM')][0]\nprint(json.dumps({'rss_mb': int(hwm.split()[1])"
+                     " / 1024}))")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]

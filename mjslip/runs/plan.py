@@ -27,7 +27,7 @@ from mjslip.protocols.scenario import Scenario
 from mjslip.protocols.steer import SteerSignal, multisine
 from mjslip.protocols.traffic import Traffic
 from mjslip.runs import fmvss126
-from mjslip.vehicle.params import VehicleParams, vehicle_params
+from mjslip.vehicle.params import VehicleParams, check_geometry, vehicle_params
 from mjslip.vehicle.world import World, build_world
 
 
@@ -130,6 +130,8 @@ def make_plan(scenario: Scenario, seed: int = 0, controller: str = "driver",
     excitation = (TorqueExcitation(ref.torque_rms_nm, sc.steer.bandwidth_hz, seed)
                   if ref.torque_rms_nm > 0 else None)
     params = vehicle_params(world.model)
+    check_geometry(params, sc.source)
+    _check_steer(sc, params, amplitude)
     fitted = _course_path(sc, course, params)
     path = fitted.path if fitted is not None else sc.reference_path()
     start = tuple(float(v) for v in path.at(0.0)) if ref.kind == "path" else (0.0, 0.0, 0.0)
@@ -141,6 +143,20 @@ def make_plan(scenario: Scenario, seed: int = 0, controller: str = "driver",
         start_pose=start, speed_profile=SpeedProfile.of(sc),
         steer=SteerSignal(sc.steer, amplitude, seed), torque_excitation=excitation,
         sine_with_dwell=sine, traffic=Traffic(sc))
+
+
+def _check_steer(sc: Scenario, params: VehicleParams, amplitude: float) -> None:
+    """An open-loop steering programme the car's steering cannot follow is an error, not a
+    silent clip: an angle beyond its limit, or a ramp faster than its rate limit."""
+    kind = sc.steer.kind
+    if kind in ("constant", "step", "sine", "sine-dwell") and abs(amplitude) > params.steer_max_rad:
+        raise UserError(f"{sc.source}: steer.amplitude_rad={amplitude:g} is beyond the car's "
+                        f"steering limit {params.steer_max_rad:g} rad (road wheel); allowed: at "
+                        f"most {params.steer_max_rad:g}")
+    if kind == "ramp" and abs(amplitude) > params.steer_rate_max_radps:
+        raise UserError(f"{sc.source}: steer.amplitude_rad={amplitude:g} rad/s (a ramp's rate) "
+                        f"is beyond the car's steering rate limit {params.steer_rate_max_radps:g}"
+                        f" rad/s; allowed: at most {params.steer_rate_max_radps:g}")
 
 
 def _course_path(sc: Scenario, course: Course, params: VehicleParams):

@@ -502,3 +502,31 @@ def _place_cm_sites(spec: mujoco.MjSpec) -> None:
     offset = data.xmat[chassis].reshape(3, 3).T @ (data.subtree_com[chassis] - data.xpos[chassis])
     for name in ("cm", "imu"):
         spec.site(name).pos = offset
+
+
+def check_geometry(p: VehicleParams, where: str = "") -> None:
+    """Refuse a car whose parts contradict each other (each range alone allows it): the
+    wheelbase between 1 m and the body's length, the centre of mass at least 20 % of the
+    wheelbase from either axle, each track no wider than the body plus 0.3 m, the centre of
+    mass no higher than the narrower track (a static stability factor t / 2h of at least
+    0.5; production cars have 1.1-1.5). The message names the keys to change."""
+    at = f"{where}: " if where else ""
+    a, b, length = p.cg_to_front_axle_m, p.cg_to_rear_axle_m, 2 * p.body_half_length_m
+    base = a + b
+    if not 1.0 <= base <= length:
+        raise UserError(f"{at}car.cg_to_front_axle_m={a:g} + car.cg_to_rear_axle_m={b:g}: a "
+                        f"wheelbase of {base:g} m; allowed: 1 m to the body's length {length:g} m")
+    if min(a, b) < 0.2 * base:
+        raise UserError(f"{at}car.cg_to_front_axle_m={a:g}, car.cg_to_rear_axle_m={b:g}: the "
+                        "centre of mass is within 20 % of the wheelbase from an axle; allowed: "
+                        f"each at least {0.2 * base:g} m")
+    widest = 2 * p.body_half_width_m + 0.3
+    for key, track in (("track_m", p.track_m), ("rear_track_m", p.rear_track_m)):
+        if track > widest:
+            raise UserError(f"{at}car.{key}={track:g}: wider than the body ({2 * p.body_half_width_m:g}"
+                            f" m) plus 0.3 m; allowed: at most {widest:g} m")
+    narrow = min(p.track_m, p.rear_track_m)
+    if p.cg_height_m > narrow:
+        raise UserError(f"{at}car.cg_height_m={p.cg_height_m:g}: higher than the track "
+                        f"({narrow:g} m; a static stability factor t / 2h below 0.5); allowed: "
+                        f"at most {narrow:g} m")
