@@ -52,7 +52,7 @@ def remove_stale(directory: Path) -> list[Path]:
         return removed
     for entry in entries:
         match = _TEMP.match(entry.name)
-        if match is None or _alive(int(match.group(1))):
+        if match is None or is_alive(int(match.group(1))):
             continue
         path = Path(entry.path)
         if entry.is_dir(follow_symlinks=False):
@@ -63,7 +63,8 @@ def remove_stale(directory: Path) -> list[Path]:
     return removed
 
 
-def _alive(pid: int) -> bool:
+def is_alive(pid: int) -> bool:
+    """Whether a process with this id exists."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

@@ -11,6 +11,8 @@ from mjslip import controllers
 from mjslip.errors import UserError
 
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+"""Exit status after SIGINT (Ctrl-C) and SIGTERM: the finished episodes are kept."""
 
 
 def cmd_sweep(args) -> int:
@@ -44,7 +46,9 @@ def cmd_sweep(args) -> int:
     print(line, file=sys.stderr)
     if args.json:
         print(json.dumps(summary, indent=2))
-    return EXIT_INTERRUPTED if summary["interrupted"] else 0
+    if not summary["interrupted"]:
+        return 0
+    return EXIT_TERMINATED if summary["signal"] == "SIGTERM" else EXIT_INTERRUPTED
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

@@ -6,6 +6,7 @@ See ``mjslip.runs.sweep`` for the behaviour (resume, errors, Ctrl-C, lock).
 from __future__ import annotations
 
 import itertools
+import os
 import sys
 import time
 from pathlib import Path
@@ -54,10 +55,23 @@ def run_episode(job: dict) -> dict:
             "wall_time_s": time.perf_counter() - start}
 
 
-def _ignore_sigint() -> None:
-    # Workers leave Ctrl-C to the parent, which lets running episodes finish.
+def _worker_init(lock_fd: int, parent_pid: int) -> None:
+    """A worker leaves Ctrl-C to the parent (which lets running episodes finish), drops its
+    inherited copy of the lock (the parent's alone holds it), and dies with the parent
+    (Linux's parent-death signal): a sweep killed with SIGKILL leaves no orphans holding
+    its directory."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.close(lock_fd)
+    except OSError:
+        pass
+    if sys.platform.startswith("linux"):
+        import ctypes
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
 
 
 def _prepare_out_dir(out_dir: Path) -> None:
@@ -71,13 +85,28 @@ def _prepare_out_dir(out_dir: Path) -> None:
 
 
 def _lock(out_dir: Path):
+    """Take the directory's lock (an flock held by this process only) and record this
+    process as its owner; a lock whose recorded owner is gone is taken over with a notice."""
     import fcntl
-    f = open(out_dir / LOCK_FILE, "a")
+    f = open(out_dir / LOCK_FILE, "a+")
     try:
         fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
+        f.seek(0)
+        owner = f.read().strip()
         f.close()
-        raise UserError(f"--out {out_dir}: another sweep is writing this directory") from None
+        raise UserError(f"--out {out_dir}: another sweep (pid {owner or 'unknown'}) is writing "
+                        "this directory") from None
+    f.seek(0)
+    previous = f.read().strip()
+    if previous.isdigit() and int(previous) != os.getpid() and not atomic.is_alive(
+            int(previous)):
+        print(f"mjslip sweep: took over the lock of sweep pid {previous}, which is gone",
+              file=sys.stderr)
+    f.seek(0)
+    f.truncate()
+    f.write(f"{os.getpid()}\n")
+    f.flush()
     return f
 
 
@@ -119,11 +148,12 @@ class _Progress:
             self.bar.close()
 
 
-def _on_ctrl_c(stop: list[bool]):
-    """Install the sweep's SIGINT handler; returns a function that restores the previous one.
+def _on_ctrl_c(stop: list):
+    """Install the sweep's SIGINT and SIGTERM handler; returns a function that restores the
+    previous ones.
 
-    First Ctrl-C: set ``stop`` (nothing new starts; running episodes finish
-    and are recorded). Second: KeyboardInterrupt, as usual.
+    First signal: set ``stop`` to its name (nothing new starts; running episodes finish and
+    are recorded). Second: KeyboardInterrupt, as usual.
     """
     import signal
     import threading
@@ -133,16 +163,19 @@ def _on_ctrl_c(stop: list[bool]):
     def handler(signum, frame):
         if stop[0]:
             raise KeyboardInterrupt
-        stop[0] = True
+        stop[0] = signal.Signals(signum).name
         try:  # printed even with --quiet: it answers the user's key press
             print("\nmjslip sweep: interrupted: finishing the running episodes "
                   "(Ctrl-C again to abandon them)", file=sys.stderr)
         except RuntimeError:  # a reentrant write to stderr
             pass
 
-    previous = signal.signal(signal.SIGINT, handler)
-    return lambda: signal.signal(signal.SIGINT, previous if previous is not None
-                                 else signal.default_int_handler)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore() -> None:
+        for sig, old in previous.items():
+            signal.signal(sig, old if old is not None else signal.SIG_DFL)
+    return restore
 
 
 def _start_method() -> str:
@@ -159,7 +192,7 @@ def _run_serial(todo: list[GridPoint], out_dir: Path, record, stop: list[bool]) 
 
 
 def _run_parallel(todo: list[GridPoint], out_dir: Path, workers: int, record,
-                  stop: list[bool]) -> None:
+                  stop: list, lock_fd: int) -> None:
     """At most ``workers`` episodes in flight; the parent records each as it finishes.
 
     The workers ignore SIGINT: the parent's handler (see ``_on_ctrl_c``)
@@ -172,7 +205,7 @@ def _run_parallel(todo: list[GridPoint], out_dir: Path, workers: int, record,
     method = _start_method()
     context = multiprocessing.get_context(method)
     pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                                  initializer=_ignore_sigint)
+                                  initializer=_worker_init, initargs=(lock_fd, os.getpid()))
     queue = iter(todo)
     running: dict = {}
 
@@ -241,7 +274,8 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
         restore = _on_ctrl_c(stop)
         try:
             if workers > 1 and len(todo) > 1:
-                _run_parallel(todo, out_dir, min(workers, len(todo)), record, stop)
+                _run_parallel(todo, out_dir, min(workers, len(todo)), record, stop,
+                              lock.fileno())
             else:
                 _run_serial(todo, out_dir, record, stop)
         finally:
@@ -261,7 +295,8 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
         "ran": counts["ran"],
         "skipped": skipped,
         "not_run": len(todo) - counts["ran"],
-        "interrupted": stop[0],
+        "interrupted": bool(stop[0]),
+        "signal": stop[0] or None,
         "manifest_episodes": len(manifest.entries),
         "wall_time_s": time.perf_counter() - started,
         "failed": [{"id": e["id"], "error": e["error"]} for e in grid if e["status"] != "ok"],
