@@ -60,3 +60,28 @@ def test_sigterm_keeps_the_finished_episodes_and_exits_143(tmp_path):
     again = subprocess.run(COMMAND + ["--out", str(out)], capture_output=True, text=True,
                            timeout=600)
     assert again.returncode == 0 and len(episodes_ok(out)) == 6
+
+
+def children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def test_a_killed_worker_costs_no_episode(tmp_path):
+    out = tmp_path / "sweep"
+    proc = start_and_wait_for_one(out)
+    workers = children(proc.pid)
+    assert workers, "no worker process found"
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    assert "6 ok" in err and "0 errors" in err
+    ids = episodes_ok(out)
+    assert len(ids) == 6 == len(set(ids))

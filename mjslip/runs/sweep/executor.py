@@ -198,37 +198,76 @@ def _run_parallel(todo: list[GridPoint], out_dir: Path, workers: int, record,
     The workers ignore SIGINT: the parent's handler (see ``_on_ctrl_c``)
     sets ``stop`` on the first Ctrl-C, after which nothing new is submitted
     and the running episodes finish and are recorded; a second Ctrl-C
-    raises KeyboardInterrupt here, and the workers are terminated.
+    raises KeyboardInterrupt here, and the workers are terminated. A worker
+    that dies costs no finished episode: the pool is rebuilt and the
+    episodes that were in flight run again once (a second death is recorded
+    as the episode's error, and the sweep goes on).
     """
+    import collections
     import concurrent.futures as cf
     import multiprocessing
-    method = _start_method()
-    context = multiprocessing.get_context(method)
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                                  initializer=_worker_init, initargs=(lock_fd, os.getpid()))
-    queue = iter(todo)
+    from concurrent.futures.process import BrokenProcessPool
+    context = multiprocessing.get_context(_start_method())
+
+    def new_pool():
+        return cf.ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                      initializer=_worker_init,
+                                      initargs=(lock_fd, os.getpid()))
+
+    pool = new_pool()
+    queue = collections.deque(todo)
     running: dict = {}
+    retried: set[str] = set()
 
     def submit() -> None:
-        while not stop[0] and len(running) < workers:
-            point = next(queue, None)
-            if point is None:
-                return
+        while not stop[0] and len(running) < workers and queue:
+            point = queue.popleft()
             running[pool.submit(run_episode, point.job(out_dir))] = point
+
+    def kill(old) -> None:
+        for process in list((getattr(old, "_processes", None) or {}).values()):
+            process.terminate()
+        old.shutdown(wait=False, cancel_futures=True)
 
     try:
         submit()
         while running:
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            broken = []
             for future in done:
-                record(running.pop(future), future.result())
+                point = running.pop(future)
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    broken.append(point)
+                    continue
+                record(point, result)
+            if broken:
+                # A worker died (killed, out of memory, a crash in native code): the pool is
+                # gone with every episode in flight. Each is run again once, first; a second
+                # death is its recorded error.
+                broken += list(running.values())
+                running.clear()
+                kill(pool)
+                pool = new_pool()
+                for point in reversed(broken):
+                    if point.id in retried:
+                        record(point, _worker_died(point))
+                    else:
+                        retried.add(point.id)
+                        queue.appendleft(point)
             submit()
     except BaseException:
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            process.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        kill(pool)
         raise
     pool.shutdown(wait=True)
+
+
+def _worker_died(point: GridPoint) -> dict:
+    return {"status": "error", "error": f"{point.id}: the worker process died twice running "
+                                        "it (killed, out of memory or a crash in native code)",
+            "error_type": "WorkerDied", "metrics": None, "sha256": None, "ticks": None,
+            "sim_time_s": None, "wall_time_s": None}
 
 
 def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
