@@ -5,7 +5,7 @@ The loops, targets and the way the law's torque meets the driver's are ``car_loo
 models are ``NarmaL2`` directories identified by ``mjslip controller identify`` from
 ``random-hold`` sweeps (``mjslip.lab.slip_control.identify``), one per loop and vehicle,
 shipped in ``controllers/models/narma-l2-VEHICLE/LOOP/``. A loop with no identified model
-passes the driver's command (the shipped seed000 set has the traction loop only: README).
+passes the driver's command (both shipped vehicles have all three: README).
 Per tick the law runs once for all four wheels: u(k) = (r - f(phi)) / g(phi) with
 phi = [kappa(k), kappa(k-1), T(k-1) .. T(k-n_u), vx(k)] per wheel, saturated to the
 loop's torque range; T is the torque this controller applied. The yaw loop steers the same
@@ -23,7 +23,6 @@ from mjslip.controllers import car_loops, register
 from mjslip.controllers.driver import Driver
 from mjslip.controllers.narma_l2 import NarmaL2
 from mjslip.errors import UserError
-from mjslip.vehicle.params import FRONT
 
 MODELS = Path(__file__).parent / "models"
 
@@ -67,6 +66,10 @@ class SlipLaw:
         self.u = np.zeros((len(wheels), model.n_u))
         self.w = np.zeros((len(wheels), 1))
 
+    def reset(self) -> None:
+        self.y[:] = 0.0
+        self.u[:] = 0.0
+
     def observe(self, slip: np.ndarray) -> None:
         self.y[:, :-1] = self.y[:, 1:]
         self.y[:, -1] = slip[self.wheels]
@@ -100,9 +103,7 @@ class NarmaL2Car:
                             f"{plan.scenario.vehicle!r} ({directory}); identify them with "
                             "`mjslip controller identify`")
         self.loops = load_loops(directory, p)
-        driven = np.flatnonzero(np.where(FRONT, p.drive_front_share,
-                                         1 - p.drive_front_share) > 0)
-        wheels = {"traction": driven, "braking": np.arange(4)}
+        wheels = {"traction": np.flatnonzero(p.driven), "braking": np.arange(4)}
         self.laws = {k: SlipLaw(m, wheels[k]) for k, m in self.loops.items() if k in SLIP_LOOPS}
         self.yaw = SlipLaw(self.loops["yaw"], np.arange(1)) if "yaw" in self.loops else None
         self.yaw_reference = car_loops.YawReference(p)
@@ -111,8 +112,7 @@ class NarmaL2Car:
     def reset(self) -> None:
         self.driver.reset()
         for law in list(self.laws.values()) + [self.yaw] * (self.yaw is not None):
-            law.y[:] = 0.0
-            law.u[:] = 0.0
+            law.reset()
 
     def act(self, t_s, readings, estimates):
         steer, torque = self.driver.act(t_s, readings, estimates)

@@ -117,7 +117,6 @@ class NarmaL2:
             raise UserError(f"NarmaL2: n_w={self.n_w!r} with {len(self.w_limits)} w_limits; "
                             "allowed: an integer >= 0 and one (lo, hi) pair per exogenous input")
         self.w_limits = tuple(_limits(pair, "w_limits") for pair in self.w_limits)
-        self._compiled = None
         self._folded = None
 
     # --- normalisation and regressors ----------------------------------------------------
@@ -133,10 +132,6 @@ class NarmaL2:
         lo, hi = self.y_limits
         return lo + (np.asarray(yn) + 1.0) * (hi - lo) / 2.0
 
-    def _u_of(self, un):
-        lo, hi = self.u_limits
-        return lo + (np.asarray(un) + 1.0) * (hi - lo) / 2.0
-
     def _nw(self, w):
         w = np.asarray(w, dtype=float)
         if not self.n_w:
@@ -148,19 +143,6 @@ class NarmaL2:
     @property
     def n_inputs(self) -> int:
         return self.n_y + self.n_u + self.n_w
-
-    def _phi(self, y_hist, u_hist, w=None) -> np.ndarray:
-        y_hist, u_hist = np.asarray(y_hist, dtype=float), np.asarray(u_hist, dtype=float)
-        if len(y_hist) < self.n_y or len(u_hist) < self.n_u:
-            raise UserError(f"NarmaL2: y_hist has {len(y_hist)} and u_hist {len(u_hist)} "
-                            f"samples; needed: at least n_y={self.n_y} and n_u={self.n_u}")
-        w = np.zeros(0) if w is None else np.atleast_1d(np.asarray(w, dtype=float))
-        if len(w) != self.n_w:
-            raise UserError(f"NarmaL2: {len(w)} exogenous inputs given, the model has "
-                            f"n_w={self.n_w}")
-        ys = self._ny(np.clip(y_hist[::-1][:self.n_y], *self.y_limits))
-        us = self._nu(u_hist[::-1][:self.n_u])
-        return np.concatenate([ys, us, self._nw(w)])
 
     def regressors(self, u, y, w=None):
         """(phi (N, n_inputs), u(k) (N,), y(k+d) (N,)) of one record or a list of records,
@@ -271,7 +253,7 @@ class NarmaL2:
                                      torch.from_numpy(p0), LMOptions(max_epochs=self.max_epochs),
                                      val_residual_fn=lambda p: residual(p, val_rows))
         self.params = result.params.numpy().copy()
-        self._compiled = self._folded = None
+        self._folded = None
         pred = self._predict_n(phi, uk)
         test, val = split.test, split.val
         # Validation targets and predictions in plant units, for a regression plot (not saved).
@@ -300,51 +282,50 @@ class NarmaL2:
     def f_g(self, y_hist, u_hist, w=None) -> tuple[float, float]:
         """f and g at the histories (and exogenous inputs w(k)), in plant units (g per unit
         of u)."""
-        self._trained()
-        f, g = self.f_g_batch(self._phi(y_hist, u_hist, w)[None, :])
+        y_hist, u_hist = np.asarray(y_hist, dtype=float), np.asarray(u_hist, dtype=float)
+        if len(y_hist) < self.n_y or len(u_hist) < self.n_u:
+            raise UserError(f"NarmaL2: y_hist has {len(y_hist)} and u_hist {len(u_hist)} "
+                            f"samples; needed: at least n_y={self.n_y} and n_u={self.n_u}")
+        w = np.zeros(0) if w is None else np.atleast_1d(np.asarray(w, dtype=float))
+        if len(w) != self.n_w:
+            raise UserError(f"NarmaL2: {len(w)} exogenous inputs given, the model has "
+                            f"n_w={self.n_w}")
+        f, g = self.f_g_batch(y_hist[len(y_hist) - self.n_y:][None, :],
+                              u_hist[len(u_hist) - self.n_u:][None, :], w[None, :])
         return float(f[0]), float(g[0])
 
-    def f_g_batch(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """f and g in plant units for normalised regressors phi (B, n_inputs), one numpy
-        pass (the car loops run four wheels at once): the f and g hidden layers are one
-        matrix product."""
-        if self._compiled is None:
-            self._trained()
-            w = self._unpack(self.params, np)
-            (ylo, yhi), (ulo, uhi) = self.y_limits, self.u_limits
-            scale = (yhi - ylo) / 2.0
-            self._compiled = (np.vstack([w["wf1"], w["wg1"]]),
-                              np.concatenate([w["bf1"], w["bg1"]]), w["wf2"], float(w["bf2"]),
-                              w["wg2"], float(w["bg2"]), self.hidden, scale,
-                              2.0 * ulo / (uhi - ulo), 2.0 / (uhi - ulo), ylo)
-        w1, b1, wf2, bf2, wg2, bg2, h, scale, u_off, u_gain, ylo = self._compiled
-        hidden = np.tanh(phi @ w1.T + b1)
-        f = hidden[:, :h] @ wf2 + bf2
-        g = self.sign * (G_MIN + np.logaddexp(hidden[:, h:] @ wg2 + bg2, 0.0))
-        # y = ylo + (yn + 1) scale with yn = f + g un and un = u_gain u - u_off - 1
-        return ylo + (f - g + 1.0) * scale - g * scale * u_off, g * scale * u_gain
-
-    def control_batch(self, y_hist: np.ndarray, u_hist: np.ndarray, w: np.ndarray | None,
-                      r) -> np.ndarray:
-        """The law for B loops at once (the car's four wheels): y_hist (B, n_y) and u_hist
-        (B, n_u) exactly n_y and n_u samples, newest last; w (B, n_w); r scalar or (B,).
-        The same numbers as ``control`` per row, with the normalisation and the histories'
-        order folded into the first layer (the per-tick path: about 15 numpy calls)."""
+    def f_g_batch(self, y_hist: np.ndarray, u_hist: np.ndarray,
+                  w: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """f and g in plant units for B loops at once (the car's four wheels): y_hist
+        (B, n_y) and u_hist (B, n_u), exactly n_y and n_u samples, newest last; w (B, n_w).
+        The normalisation and the histories' order are folded into the first layer, and
+        the f and g hidden layers are one matrix product (the per-tick path: about 15 numpy
+        calls)."""
         if self._folded is None:
             self._fold()
         w1, b1, wf2, bf2, wg2, bg2, h, f_off, f_scale, g_scale, g_in_f = self._folded
-        (ylo, yhi), (ulo, uhi) = self.y_limits, self.u_limits
+        ylo, yhi = self.y_limits
         # np.minimum/maximum, not np.clip: a few us less per call on these tiny arrays.
         parts = [np.minimum(np.maximum(y_hist, ylo), yhi), u_hist]
         if self.n_w:
             parts.append(w)
         hidden = np.tanh(np.concatenate(parts, axis=1) @ w1 + b1)
         g = self.sign * (G_MIN + np.logaddexp(hidden[:, h:] @ wg2 + bg2, 0.0))
-        f = f_off + (hidden[:, :h] @ wf2 + bf2 - g * g_in_f) * f_scale  # f_g_batch's f
-        return np.minimum(np.maximum((r - f) / (g * g_scale), ulo), uhi)
+        return f_off + (hidden[:, :h] @ wf2 + bf2 - g * g_in_f) * f_scale, g * g_scale
+
+    def control_batch(self, y_hist: np.ndarray, u_hist: np.ndarray, w: np.ndarray | None,
+                      r) -> np.ndarray:
+        """``control`` for B loops at once (shapes as ``f_g_batch``; r scalar or (B,))."""
+        f, g = self.f_g_batch(y_hist, u_hist, w)
+        ulo, uhi = self.u_limits
+        return np.minimum(np.maximum((r - f) / g, ulo), uhi)
 
     def _fold(self) -> None:
-        self.f_g_batch(np.zeros((1, self.n_inputs)))  # compiles the plant-unit constants
+        """The network on raw histories in plant units: phi = a x + c per input (the
+        normalisation) and phi's newest-first order are folded into the first layer; with
+        yn = f + g un, un = u_gain u - u_off - 1 and y = ylo + (yn + 1) scale, the output is
+        f_plant = (ylo + scale) + (f - g (1 + u_off)) scale and g_plant = g scale u_gain."""
+        self._trained()
         w = self._unpack(self.params, np)
         (ylo, yhi), (ulo, uhi) = self.y_limits, self.u_limits
         a = [2.0 / (yhi - ylo)] * self.n_y + [2.0 / (uhi - ulo)] * self.n_u
@@ -361,21 +342,10 @@ class NarmaL2:
         raw = np.empty_like(stacked)
         raw[:, perm] = stacked * np.array(a)
         bias = np.concatenate([w["bf1"], w["bg1"]]) + stacked @ np.array(c)
-        _, _, _, _, _, _, _, scale, u_off, u_gain, _ = self._compiled
-        # f_plant = ylo + (f - g + 1) scale - g scale u_off = (ylo + scale) + (f - g (1 + u_off)) scale
+        scale, u_off, u_gain = (yhi - ylo) / 2.0, 2.0 * ulo / (uhi - ulo), 2.0 / (uhi - ulo)
         self._folded = (np.ascontiguousarray(raw.T), bias, w["wf2"], float(w["bf2"]),
                         w["wg2"], float(w["bg2"]), self.hidden, ylo + scale, scale,
                         u_gain * scale, 1.0 + u_off)
-
-    def regressor_batch(self, y_hist: np.ndarray, u_hist: np.ndarray,
-                        w: np.ndarray | None = None) -> np.ndarray:
-        """Normalised regressors of B loops at once: y_hist (B, n_y) and u_hist (B, n_u)
-        newest last, w (B, n_w)."""
-        ys = self._ny(np.clip(y_hist[:, ::-1], *self.y_limits))
-        parts = [ys, self._nu(u_hist[:, ::-1])]
-        if self.n_w:
-            parts.append(self._nw(w))
-        return np.concatenate(parts, axis=1)
 
     def predict(self, y_hist, u_hist, u: float, w=None) -> float:
         """The model's y(k+d) for input u(k) (histories newest last)."""

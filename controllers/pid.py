@@ -18,8 +18,9 @@ Yaw rate: the driver's steer plus a PI correction toward ``car_loops.YawReferenc
 request, delta = delta_driver + kp_r (r_ref - r) + ki_r integral(r_ref - r) dt, the integral
 held while the steering is at its limit (anti-windup); kp_r = ``KP_YAW`` s, ki_r = ``KI_YAW``,
 tuned by a grid over kp_r in {0, 0.05, 0.1, 0.2} and ki_r in {0, 0.5, 1} on
-``double-lane-change`` at mu 0.8 and 60 km/h (not at the scored mu 0.6): the pair with the
-lowest peak |beta| among those that hit no cone.
+``double-lane-change`` at mu 0.8 and 56 km/h (the driver's limit there; not at the scored
+mu 0.6): the pair with the lowest peak |beta| among those that hit no cone, which is the
+zero pair (every non-zero gain hit 1-8 cones).
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ import numpy as np
 
 from mjslip.controllers import car_loops, register
 from mjslip.controllers.driver import Driver
-from mjslip.vehicle.params import FRONT
 
 KP = 2.0
 KI = 5.0
@@ -53,7 +53,6 @@ class Pid:
         self.scale = p.static_load_n * p.wheel_radius_m
         self.kp = KP if kp is None else kp
         self.ki = KI if ki is None else ki
-        self.driven = np.where(FRONT, p.drive_front_share, 1 - p.drive_front_share) > 0
         self.kp_yaw, self.ki_yaw = KP_YAW, KI_YAW
         self.yaw_reference = car_loops.YawReference(p)
         self.reset()
@@ -72,7 +71,7 @@ class Pid:
         if readings["sensor_vx_mps"] <= car_loops.MIN_SPEED_MPS:
             self.integral[:] = 0.0
             return steer, torque
-        traction = (torque > 0) & self.driven
+        traction = (torque > 0) & self.params.driven
         braking = torque < 0
         target = np.where(braking, car_loops.BRAKING_TARGET, car_loops.TRACTION_TARGET)
         error = target - slip

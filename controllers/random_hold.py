@@ -34,11 +34,15 @@ from mjslip.controllers import register
 from mjslip.controllers.car_loops import understeer_gradient
 from mjslip.controllers.narma_l2 import random_hold_inputs
 from mjslip.controllers.open_loop import SpeedHold, wheel_torques
-from mjslip.vehicle.params import FRONT
 
 SETTLE_S = 1.0
 BLOCK_S = 0.5
 MIN_SPEED_MPS = 3.0
+
+
+def torque_phase_from_s(duration_s: float) -> float:
+    """When the wheel-torque phase starts: halfway through the time after the settling."""
+    return SETTLE_S + 0.5 * (duration_s - SETTLE_S)
 
 
 def steer_for_ay(params, understeer: float, ay_mps2: float, v_mps: float) -> float:
@@ -71,8 +75,7 @@ class RandomHold:
         levels = np.stack([random_hold_inputs(n, (0.3, 1.3), self._steps(0.02, 0.15), rng)
                            for _ in range(4)], axis=1)
         self.torque = np.minimum(levels * peak, p.wheel_torque_max_nm)
-        self.driven = np.where(FRONT, p.drive_front_share, 1 - p.drive_front_share) > 0
-        self.torque_from_s = SETTLE_S + 0.5 * (self.duration - SETTLE_S)
+        self.torque_from_s = torque_phase_from_s(self.duration)
         self.entry_mps = plan.entry_speed_mps
 
     def _steps(self, lo_s: float, hi_s: float) -> tuple[int, int]:
@@ -108,4 +111,4 @@ class RandomHold:
         braking = int((t_s - self.torque_from_s) / BLOCK_S) % 2 == 0
         if braking:
             return steer, -self.torque[k]
-        return steer, np.where(self.driven, self.torque[k], 0.0)
+        return steer, np.where(self.params.driven, self.torque[k], 0.0)

@@ -18,7 +18,6 @@ from mjslip.protocols.scenario import METRICS
 from mjslip.protocols.traffic import boxes_overlap
 from mjslip.runs import fmvss126
 from mjslip.vehicle import tyres
-from mjslip.vehicle.params import FRONT
 
 
 def basic(log: dict[str, np.ndarray]) -> dict[str, float]:
@@ -206,8 +205,7 @@ def slip_control(log, plan) -> dict[str, float]:
     moving = vx > car_loops.MIN_SPEED_MPS
     braking = (t >= ref.full_brake_from_s) & moving
     driving = (t >= ref.full_drive_from_s) & (t < ref.full_brake_from_s) & moving
-    driven = np.where(FRONT, plan.params.drive_front_share,
-                      1 - plan.params.drive_front_share) > 0
+    driven = plan.params.driven
     errors = np.concatenate([(slip[driven][:, driving] - car_loops.TRACTION_TARGET).ravel(),
                              (slip[:, braking] - car_loops.BRAKING_TARGET).ravel()])
     locked = (slip < -0.9) & moving

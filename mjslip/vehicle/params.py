@@ -64,6 +64,11 @@ class VehicleParams:
         return self.cg_to_front_axle_m + self.cg_to_rear_axle_m
 
     @property
+    def driven(self) -> np.ndarray:
+        """Which wheels (fl, fr, rl, rr) the drive reaches (its axle share above 0)."""
+        return np.where(FRONT, self.drive_front_share, 1.0 - self.drive_front_share) > 0
+
+    @property
     def static_load_n(self) -> np.ndarray:
         """Fz0 per wheel (fl, fr, rl, rr) from the static axle split, N."""
         weight = self.mass_kg * GRAVITY_MPS2

@@ -34,7 +34,6 @@ from mjslip.estimators import EstimatorContext, inputs_of
 from mjslip.lab import datasets
 from mjslip.protocols.scenario import load
 from mjslip.runs.plan import make_plan
-from mjslip.vehicle.params import FRONT
 
 SETTLE_TICKS = 10
 MIN_SPEED_MPS = 3.0
@@ -76,27 +75,27 @@ def _stretches(mask: np.ndarray):
 
 def records(episodes, loop: str, params, estimator: str) -> tuple[list, list, list]:
     """(u, y, w) record lists of one loop from the identification episodes."""
-    est = estimators.make(estimator, EstimatorContext(params, 0.01)) if loop != "yaw" else None
-    driven = np.where(FRONT, params.drive_front_share, 1 - params.drive_front_share) > 0
+    est = None
     us, ys, ws = [], [], []
     for ep in episodes:
         t, vx = ep["t_s"], ep["sensor_vx_mps"]
+        torque_from = random_hold.torque_phase_from_s(t[-1] + (t[1] - t[0]))
         moving = vx > MIN_SPEED_MPS
         if loop == "yaw":
-            phase = (t >= random_hold.SETTLE_S) & (t < random_hold.SETTLE_S + 0.5 * (
-                t[-1] + (t[1] - t[0]) - random_hold.SETTLE_S))
+            phase = (t >= random_hold.SETTLE_S) & (t < torque_from)
             for a, b in _stretches(phase & moving):
                 us.append(ep["steer_cmd_rad"][a:b])
                 ys.append(ep["imu_yaw_rate_radps"][a:b])
                 ws.append(vx[a:b, None])
             continue
-        torque_phase = t >= random_hold.SETTLE_S + 0.5 * (t[-1] + (t[1] - t[0])
-                                                          - random_hold.SETTLE_S)
+        torque_phase = t >= torque_from
+        if est is None:  # at the episodes' control period (a model refuses another)
+            est = estimators.make(estimator, EstimatorContext(params, float(t[1] - t[0])))
         slip = est.predict(inputs_of(ep.columns, est.inputs))
         cols = [est.outputs.index(f"slip_ratio_hat_{w}") for w in WHEELS]
         for i, w in enumerate(WHEELS):
             torque = ep[f"torque_cmd_{w}_nm"]
-            if loop == "traction" and not driven[i]:
+            if loop == "traction" and not params.driven[i]:
                 continue
             mode = torque >= 0 if loop == "traction" else torque <= 0
             for a, b in _stretches(mode & moving & torque_phase):
