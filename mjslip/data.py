@@ -4,14 +4,18 @@ A sweep directory holds ``manifest.json`` (``manifest(DIR)``; see
 ``mjslip.runs.sweep.manifest``) and ``episodes/*.parquet`` (one file per
 episode, one row per control tick). ``load(DIR)`` returns every episode
 whose status is "ok" as one ``pyarrow.Table`` (call ``.to_pandas()`` on it
-if pandas is installed; mjslip itself does not need pandas), with five
+if pandas is installed; mjslip itself does not need pandas), with nine
 metadata columns in front of the log columns:
 
-    episode    str      the episode id (also the file's stem)
-    scenario   str      scenario name
-    speed_kmh  float64  grid speed
-    mu         float64  grid road friction
-    seed       int64    noise seed
+    episode     str      the episode id (also the file's stem)
+    scenario    str      scenario name
+    speed_kmh   float64  grid speed
+    mu          float64  grid road friction
+    seed        int64    noise seed
+    vehicle     str      vehicle preset (null in sweeps written before it was recorded)
+    noise       str      sensor noise model (null likewise)
+    controller  str      controller
+    estimator   str      estimator run online (null: none)
 
 ``load(DIR, drop_lost_control=True)`` leaves out the episodes in which the
 car lost control (``lost_control`` in the manifest; the rule is
@@ -39,7 +43,8 @@ from mjslip.runs.logs import parquet_metadata
 from mjslip.runs.sweep.manifest import read as manifest, verified_path
 from mjslip.sim.layout import KNOWN_LOG_SCHEMAS
 
-META_COLUMNS = ("episode", "scenario", "speed_kmh", "mu", "seed")
+META_COLUMNS = ("episode", "scenario", "speed_kmh", "mu", "seed", "vehicle", "noise",
+                "controller", "estimator")
 __all__ = ["load", "manifest", "META_COLUMNS"]
 
 
@@ -85,6 +90,8 @@ def load(out_dir: str | Path, columns: list[str] | None = None,
             "speed_kmh": pa.repeat(pa.scalar(float(p["speed_kmh"]), pa.float64()), n),
             "mu": pa.repeat(pa.scalar(float(p["mu"]), pa.float64()), n),
             "seed": pa.repeat(pa.scalar(int(p["seed"]), pa.int64()), n),
+            **{key: pa.repeat(pa.scalar(p.get(key), pa.string()), n)
+               for key in ("vehicle", "noise", "controller", "estimator")},
         }
         tables.append(pa.table({**meta, **{c: table.column(c) for c in table.column_names}}))
     if left_out:
@@ -93,7 +100,8 @@ def load(out_dir: str | Path, columns: list[str] | None = None,
     if not tables:
         schema = pa.schema([("episode", pa.string()), ("scenario", pa.string()),
                             ("speed_kmh", pa.float64()), ("mu", pa.float64()),
-                            ("seed", pa.int64())])
+                            ("seed", pa.int64()),
+                            *((key, pa.string()) for key in META_COLUMNS[5:])])
         table = schema.empty_table()
     else:
         # Episodes written by different versions may differ in columns: missing

@@ -353,7 +353,7 @@ def test_a_directory_that_is_not_a_sweep_is_refused(tmp_path, capsys):
 def test_data_load_concatenates_ok_episodes_with_metadata(base_sweep):
     m = data.manifest(base_sweep)
     table = data.load(base_sweep)
-    assert table.column_names[:5] == list(data.META_COLUMNS)
+    assert table.column_names[:9] == list(data.META_COLUMNS)
     assert table.num_rows == sum(e["ticks"] for e in m["episodes"]) == 8 * 101
     episodes = table.column("episode").to_numpy(zero_copy_only=False)
     for e in m["episodes"]:

@@ -2,11 +2,14 @@
 
 A log's Parquet schema metadata holds one JSON object under the key
 ``mjslip``; its ``schema`` entry names the log layout
-(``mjslip.sim.layout.LOG_SCHEMA``).
+(``mjslip.sim.layout.LOG_SCHEMA``) and ``payload_sha256`` the checksum of
+its data (``payload_sha256``): a file can be checked on its own, without the
+manifest that lists it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 import tempfile
@@ -20,12 +23,39 @@ from mjslip.errors import UserError
 from mjslip.sim.layout import LOG_SCHEMA
 
 
+def payload_sha256(table: pa.Table) -> str:
+    """SHA-256 of a table's data: each column's name, type and values, in column order.
+
+    Independent of the Parquet encoding, so the same table read back gives the same digest.
+    """
+    digest = hashlib.sha256()
+    for name, column in zip(table.column_names, table.columns):
+        values = np.ascontiguousarray(column.to_numpy(zero_copy_only=False))
+        digest.update(f"{name}\0{column.type}\0{values.shape[0]}\0".encode())
+        digest.update(values.tobytes() if values.dtype != object else
+                      json.dumps(values.tolist(), default=jsonable).encode())
+    return digest.hexdigest()
+
+
 def write_parquet(path: Path, columns: dict[str, np.ndarray], metadata: dict) -> None:
-    """A log table; ``metadata`` (JSON-able) is stored with the schema version added."""
+    """A log table; ``metadata`` (JSON-able) is stored with the schema version and the
+    payload checksum added."""
     table = pa.table({k: pa.array(np.asarray(v)) for k, v in columns.items()})
-    meta = {"schema": LOG_SCHEMA, **metadata}
+    meta = {"schema": LOG_SCHEMA, **metadata, "payload_sha256": payload_sha256(table)}
     table = table.replace_schema_metadata({"mjslip": json.dumps(meta, default=jsonable)})
     pq.write_table(table, path)
+
+
+def payload_intact(path: Path) -> bool | None:
+    """Whether a log file's data matches the checksum in its own metadata (False also for
+    a file that cannot be read as Parquet; None: a readable file with no checksum)."""
+    try:
+        expected = parquet_metadata(path).get("payload_sha256")
+        if expected is None:
+            return None
+        return payload_sha256(pq.read_table(path)) == expected
+    except (OSError, ValueError, pa.ArrowException):
+        return False
 
 
 def parquet_metadata(path: Path) -> dict:

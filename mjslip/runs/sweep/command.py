@@ -7,7 +7,6 @@ import json
 import sys
 from pathlib import Path
 
-from mjslip import controllers
 from mjslip.errors import UserError
 
 EXIT_INTERRUPTED = 130
@@ -15,23 +14,41 @@ EXIT_TERMINATED = 143
 """Exit status after SIGINT (Ctrl-C) and SIGTERM: the finished episodes are kept."""
 
 
+def _names(flag: str, text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    from mjslip.runs.sweep.grid import parse_names
+    return parse_names(flag, text)
+
+
 def cmd_sweep(args) -> int:
     # Imported here: the parser is built for every command, the sweep's parts only for this one.
-    from mjslip.runs.sweep.executor import sweep
+    from mjslip.runs.sweep.executor import repair_only, sweep
     from mjslip.runs.sweep.grid import grid_points, parse_floats, parse_seeds
+    if not args.out.strip():
+        raise UserError("--out '': an empty path; name the sweep's directory")
+    if not args.scenarios:
+        if not args.repair:
+            raise UserError("sweep: no scenario given (give one or more, or --repair alone "
+                            "to rebuild a sweep directory's manifest)")
+        report = repair_only(args.out)
+        if args.json:
+            print(json.dumps(report, indent=2))
+        return 0
     speeds = parse_floats("--speeds", args.speeds) if args.speeds is not None else None
     mus = parse_floats("--mu", args.mu) if args.mu is not None else None
     seeds = parse_seeds("--seeds", args.seeds)
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: allowed: 1 or more")
-    if not args.out.strip():
-        raise UserError("--out '': an empty path; name the sweep's directory")
-    sets = list(args.set) + ([f"vehicle={args.vehicle}"] if args.vehicle else [])
-    points = grid_points(args.scenarios, speeds, mus, seeds, sets, args.controller,
-                         args.estimator)
+    estimators = _names("--estimators", args.estimators)
+    if estimators is not None:
+        estimators = [None if e == "none" else e for e in estimators]
+    points = grid_points(args.scenarios, speeds, mus, seeds, args.set,
+                         _names("--controllers", args.controllers), estimators,
+                         _names("--vehicles", args.vehicles), _names("--noise", args.noise))
     try:
         summary = sweep(args.out, points, workers=args.workers, progress=not args.quiet,
-                        echo=not args.quiet)
+                        echo=not args.quiet, repair=args.repair)
     except KeyboardInterrupt:
         print(f"mjslip sweep: interrupted; the finished episodes are kept in "
               f"{Path(args.out) / 'manifest.json'}: rerun the same command to resume",
@@ -53,11 +70,14 @@ def cmd_sweep(args) -> int:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
-        "sweep", help="run a grid of episodes (scenario x speed x mu x seed) into one directory",
-        description="Run every scenario x speed x mu x seed; one Parquet file per episode "
-                    "and DIR/manifest.json. Rerunning with the same --out resumes.")
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
-                   help="registered name or path of a TOML file")
+        "sweep", help="run a grid of episodes (scenario x speed x mu x seed x vehicle x noise "
+                      "x controller x estimator) into one directory",
+        description="Run every point of the grid; one Parquet file per episode and "
+                    "DIR/manifest.json. Rerunning with the same --out resumes; --repair "
+                    "first rebuilds a lost or damaged manifest from the episode files.")
+    p.add_argument("scenarios", nargs="*", metavar="SCENARIO",
+                   help="registered name or path of a TOML file (none with --repair: only "
+                        "rebuild the manifest)")
     p.add_argument("--speeds", metavar="KMH,...",
                    help="comma-separated speeds, km/h (default: each scenario's own)")
     p.add_argument("--mu", metavar="MU,...",
@@ -68,12 +88,22 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="override a scenario field for the whole grid (dotted key)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="sweep directory: new, empty, or an earlier sweep's (resumes)")
-    p.add_argument("--vehicle", metavar="NAME",
-                   help="vehicle preset for the whole grid (as --set vehicle=NAME)")
-    p.add_argument("--controller", default=controllers.DEFAULT, metavar="NAME",
-                   help="registered controller (`mjslip controllers`; default driver)")
-    p.add_argument("--estimator", metavar="NAME",
-                   help="registered estimator run online (`mjslip estimators`; default none)")
+    from mjslip.vehicle import vehicles
+    p.add_argument("--vehicles", "--vehicle", dest="vehicles", metavar="NAME,...",
+                   help=f"vehicle presets, an axis of the grid ({', '.join(vehicles.REGISTRY.names())}; "
+                        "default: each scenario's own)")
+    p.add_argument("--noise", metavar="MODEL,...",
+                   help="sensor noise models, an axis of the grid: default, none (default: "
+                        "each scenario's own)")
+    p.add_argument("--controllers", "--controller", dest="controllers", metavar="NAME,...",
+                   help="registered controllers, an axis of the grid (`mjslip controllers`; "
+                        "default driver)")
+    p.add_argument("--estimators", "--estimator", dest="estimators", metavar="NAME,...",
+                   help="registered estimators run online, an axis of the grid "
+                        "(`mjslip estimators`; 'none' for no estimator; default none)")
+    p.add_argument("--repair", action="store_true",
+                   help="first rebuild DIR/manifest.json from the episode files (a missing, "
+                        "truncated or damaged manifest); nothing intact is lost")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="episodes run in N processes (default 1)")
     p.add_argument("--quiet", action="store_true",

@@ -23,36 +23,43 @@ LOCK_FILE = ".lock"
 
 
 def run_episode(job: dict) -> dict:
-    """Simulate one grid point and write its file; returns the manifest fields it sets.
+    """Simulate one grid point (``GridPoint.job``) and write its file; returns the manifest
+    fields it sets.
 
     The episode table lives only inside this call: it is written atomically
-    to its file before the call returns.
+    to its file before the call returns. The file's metadata carries the
+    episode's manifest entry (without the file's own checksum) and its data's
+    checksum, so a lost manifest can be rebuilt from the files (``repair``).
     """
     start = time.perf_counter()
+    point = GridPoint.from_job(job)
     try:
-        sc = scenario_mod.load(job["scenario"], speed_kmh=job["speed_kmh"], mu=job["mu"],
-                               sets=job["sets"])
-        plan = make_plan(sc, job["seed"], job["controller"], job["estimator"])
+        sc = scenario_mod.load(point.scenario, speed_kmh=point.speed_kmh, mu=point.mu,
+                               sets=list(point.sets))
+        plan = make_plan(sc, point.seed, point.controller, point.estimator)
         episode = run.simulate(plan)
         info = run.summary(plan, episode)
     except (SimulationDiverged, UserError) as exc:
         return {"status": "error", "error": str(exc), "error_type": type(exc).__name__,
                 "metrics": None, "sha256": None, "ticks": None, "sim_time_s": None,
                 "wall_time_s": time.perf_counter() - start}
-    metadata = {"episode": job["id"], "scenario": sc.name, "source": sc.source,
-                "seed": job["seed"], "speed_kmh": sc.speed_kmh, "mu": sc.road.mu,
-                "sets": job["sets"], "controller": info["controller"],
+    # The stored entry leaves out the wall time as well as the checksum: the file stays
+    # byte-identical across repeats.
+    result = {"status": "ok", "error": None, "error_type": None, "metrics": info["metrics"],
+              "sha256": None, "ticks": info["ticks"], "sim_time_s": info["sim_time_s"],
+              "wall_time_s": None}
+    metadata = {"episode": point.id, "scenario": sc.name, "source": sc.source,
+                "seed": point.seed, "speed_kmh": sc.speed_kmh, "mu": sc.road.mu,
+                "sets": list(point.sets), "controller": info["controller"],
                 "estimator": info["estimator"], "parameters": sc.as_dict()}
-    digest = {}
 
     def fill(tmp: Path) -> None:
-        logs.write_parquet(tmp, episode.as_dict(), metadata)
-        digest["sha256"] = sha256_file(tmp)
+        logs.write_parquet(tmp, episode.as_dict(), {**metadata, "entry": entry(point, result)})
+        result["sha256"] = sha256_file(tmp)
 
     atomic.write(job["path"], fill)
-    return {"status": "ok", "error": None, "error_type": None, "metrics": info["metrics"],
-            "sha256": digest["sha256"], "ticks": info["ticks"], "sim_time_s": info["sim_time_s"],
-            "wall_time_s": time.perf_counter() - start}
+    result["wall_time_s"] = time.perf_counter() - start
+    return result
 
 
 def _worker_init(lock_fd: int, parent_pid: int) -> None:
@@ -74,40 +81,63 @@ def _worker_init(lock_fd: int, parent_pid: int) -> None:
         os._exit(1)
 
 
-def _prepare_out_dir(out_dir: Path) -> None:
+_SWEEP_LEFTOVERS = {LOCK_FILE, EPISODES_DIR}
+
+
+def _prepare_out_dir(out_dir: Path, repair: bool) -> None:
     if out_dir.exists():
         if not out_dir.is_dir():
             raise UserError(f"--out {out_dir}: exists and is not a directory")
-        if not (out_dir / MANIFEST).exists() and any(out_dir.iterdir()):
-            raise UserError(f"--out {out_dir}: exists, is not empty and has no {MANIFEST}; "
-                            "choose a new directory or an earlier sweep's directory")
+        if not (out_dir / MANIFEST).exists():
+            # A sweep killed before its first manifest write leaves only these behind.
+            names = {p.name for p in out_dir.iterdir() if not p.name.endswith(".tmp")}
+            if not names <= _SWEEP_LEFTOVERS:
+                raise UserError(f"--out {out_dir}: exists, is not empty and has no {MANIFEST}; "
+                                "choose a new directory or an earlier sweep's directory")
+            files = list((out_dir / EPISODES_DIR).glob("*.parquet"))
+            if files and not repair:
+                raise UserError(f"--out {out_dir}: has {len(files)} episode files but no "
+                                f"{MANIFEST}; rebuild it from them with --repair")
     (out_dir / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
 
 
-def _lock(out_dir: Path):
-    """Take the directory's lock (an flock held by this process only) and record this
-    process as its owner; a lock whose recorded owner is gone is taken over with a notice."""
-    import fcntl
-    f = open(out_dir / LOCK_FILE, "a+")
+class _Lock:
+    """The directory's lock: an flock on the sweep directory itself, held by this process
+    only (deleting ``.lock`` cannot release it); ``.lock`` records the owner's pid."""
+
+    def __init__(self, out_dir: Path):
+        import fcntl
+        self.out_dir = out_dir
+        self.fd = os.open(out_dir, os.O_RDONLY | os.O_DIRECTORY)
+        pid_file = out_dir / LOCK_FILE
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(self.fd)
+            owner = _read_pid(pid_file)
+            raise UserError(f"--out {out_dir}: another sweep (pid {owner or 'unknown'}) is "
+                            "writing this directory") from None
+        previous = _read_pid(pid_file)
+        if previous and previous != os.getpid() and not atomic.is_alive(previous):
+            print(f"mjslip sweep: took over the lock of sweep pid {previous}, which is gone",
+                  file=sys.stderr)
+        atomic.write(pid_file, lambda tmp: tmp.write_text(f"{os.getpid()}\n"), durable=False)
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def close(self) -> None:
+        # A finished sweep leaves no pid behind (the next one has nothing to take over).
+        (self.out_dir / LOCK_FILE).unlink(missing_ok=True)
+        os.close(self.fd)
+
+
+def _read_pid(path: Path) -> int | None:
     try:
-        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        text = path.read_text().strip()
     except OSError:
-        f.seek(0)
-        owner = f.read().strip()
-        f.close()
-        raise UserError(f"--out {out_dir}: another sweep (pid {owner or 'unknown'}) is writing "
-                        "this directory") from None
-    f.seek(0)
-    previous = f.read().strip()
-    if previous.isdigit() and int(previous) != os.getpid() and not atomic.is_alive(
-            int(previous)):
-        print(f"mjslip sweep: took over the lock of sweep pid {previous}, which is gone",
-              file=sys.stderr)
-    f.seek(0)
-    f.truncate()
-    f.write(f"{os.getpid()}\n")
-    f.flush()
-    return f
+        return None
+    return int(text) if text.isdigit() else None
 
 
 def _remove_stale_temporaries(out_dir: Path) -> None:
@@ -270,22 +300,49 @@ def _worker_died(point: GridPoint) -> dict:
             "sim_time_s": None, "wall_time_s": None}
 
 
+def repair_only(out_dir: str | Path) -> dict:
+    """``mjslip sweep --repair --out DIR`` without a grid: rebuild the manifest and return
+    the report (its lines printed on stderr)."""
+    from mjslip.runs.sweep.repair import repair, report_lines
+    out_dir = Path(out_dir)
+    if not out_dir.is_dir():
+        raise UserError(f"--out {out_dir}: no such directory; nothing to repair")
+    _prepare_out_dir(out_dir, repair=True)
+    lock = _Lock(out_dir)
+    try:
+        _remove_stale_temporaries(out_dir)
+        report = repair(out_dir)
+    finally:
+        lock.close()
+    for line in report_lines(report):
+        print(f"mjslip sweep: {line}", file=sys.stderr)
+    return report
+
+
 def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
-          progress: bool = True, echo: bool = True) -> dict:
+          progress: bool = True, echo: bool = True, repair: bool = False) -> dict:
     """Run the grid points not already done in ``out_dir``; returns the summary.
 
     ``progress``: a tqdm bar on stderr (only if stderr is a terminal);
-    ``echo``: one stderr line per episode error or rerun file.
+    ``echo``: one stderr line per episode error or rerun file;
+    ``repair``: first rebuild the manifest from the episode files
+    (``mjslip.runs.sweep.repair``; its report is the summary's ``repair``).
     """
     out_dir = Path(out_dir)
     if workers < 1:
         raise UserError(f"--workers {workers}: allowed: 1 or more")
-    _prepare_out_dir(out_dir)
-    lock = _lock(out_dir)
+    _prepare_out_dir(out_dir, repair)
+    lock = _Lock(out_dir)
     started = time.perf_counter()
     stop, counts = [False], {"ran": 0, "errors": 0}
+    repaired = None
     try:
         _remove_stale_temporaries(out_dir)
+        if repair:
+            from mjslip.runs.sweep.repair import repair as rebuild, report_lines
+            repaired = rebuild(out_dir)
+            for line in report_lines(repaired):
+                print(f"mjslip sweep: {line}", file=sys.stderr)
         manifest = Manifest.open(out_dir)
         manifest.save()  # marks the directory as a sweep from the start
         todo, skipped = [], 0
@@ -339,6 +396,7 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
         "manifest_episodes": len(manifest.entries),
         "wall_time_s": time.perf_counter() - started,
         "failed": [{"id": e["id"], "error": e["error"]} for e in grid if e["status"] != "ok"],
+        "repair": repaired,
     }
 
 

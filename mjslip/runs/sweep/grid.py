@@ -1,4 +1,5 @@
-"""The grid of a sweep: every scenario x speed x mu x seed, loaded and validated up front."""
+"""The grid of a sweep: every scenario x vehicle x noise x controller x estimator x speed x mu
+x seed, loaded and validated up front."""
 
 from __future__ import annotations
 
@@ -39,6 +40,11 @@ def parse_floats(flag: str, text: str) -> list[float]:
         if value not in values:
             values.append(value)
     return values
+
+
+def parse_names(flag: str, text: str) -> list[str]:
+    """'a,b' -> ['a', 'b'] (duplicates dropped, order kept)."""
+    return list(dict.fromkeys(_items(flag, text)))
 
 
 MAX_SEEDS = 10_000
@@ -93,6 +99,10 @@ class GridPoint:
     """SHA-256 of the resolved scenario (without its source path)."""
     controller: str = DEFAULT_CONTROLLER
     estimator: str | None = None
+    vehicle: str = ""
+    """The resolved vehicle preset and sensor noise model (descriptive: the identity is in
+    ``sets`` and ``config_sha256``)."""
+    noise: str = ""
 
     @property
     def id(self) -> str:
@@ -116,9 +126,14 @@ class GridPoint:
         return f"{EPISODES_DIR}/{self.id}.parquet"
 
     def job(self, out_dir: Path) -> dict:
-        return {"scenario": self.scenario, "speed_kmh": self.speed_kmh, "mu": self.mu,
-                "seed": self.seed, "sets": list(self.sets), "controller": self.controller,
-                "estimator": self.estimator, "path": str(out_dir / self.file), "id": self.id}
+        """What a worker needs to run this point (plain data: it crosses processes)."""
+        return {"point": dataclasses.asdict(self), "path": str(out_dir / self.file)}
+
+    @classmethod
+    def from_job(cls, job: dict) -> "GridPoint":
+        fields = dict(job["point"])
+        fields["sets"] = tuple(fields["sets"])
+        return cls(**fields)
 
 
 def _is_registered(arg: str) -> bool:
@@ -133,34 +148,74 @@ def _config_sha256(sc) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()
 
 
+def _axis(value, default) -> list:
+    if value is None:
+        return [default]
+    return list(dict.fromkeys([value] if isinstance(value, str) else value))
+
+
+def _axis_sets(sets: tuple[str, ...], key: str, values: list[str] | None, flag: str,
+               own: str) -> list:
+    """The ``sets`` of each value of a scenario-field axis (``--vehicles``, ``--noise``);
+    the scenario's ``own`` value adds none, so it names the same episode as no axis."""
+    if values is None:
+        return [()]
+    if any(s.partition("=")[0].strip() == key for s in sets):
+        raise UserError(f"{flag} and --set {key}=... both set {key!r}; give one of them")
+    return [() if v == own else (f"{key}={v}",) for v in dict.fromkeys(values)]
+
+
 def grid_points(scenarios: list[str], speeds: list[float] | None, mus: list[float] | None,
                 seeds: list[int], sets: list[str] | tuple[str, ...] = (),
-                controller: str = DEFAULT_CONTROLLER,
-                estimator: str | None = None) -> list[GridPoint]:
+                controller: str | list[str] = DEFAULT_CONTROLLER,
+                estimator: str | None | list[str | None] = None,
+                vehicles: list[str] | None = None,
+                noise: list[str] | None = None) -> list[GridPoint]:
     """Load and validate every grid point (raises UserError at the first bad one).
 
-    ``speeds``/``mus`` None: each scenario's own value.
+    ``speeds``/``mus`` None: each scenario's own value. ``controller`` and
+    ``estimator`` take one name or a list (an axis; estimator None: the
+    controller's default estimator, none for the driver; the point names the
+    one that runs). ``vehicles`` and ``noise`` (None: each scenario's own) are axes
+    over the scenario fields ``vehicle`` and ``sim.noise``: each value joins the
+    point's ``sets`` (as ``--set vehicle=NAME`` would), so it is part of the
+    episode id.
     """
     if not scenarios:
         raise UserError("sweep: no scenario given")
+    sets = tuple(sets)
+    controller_axis = _axis(controller, DEFAULT_CONTROLLER)
+    estimator_axis = [None] if estimator is None else _axis(estimator, None)
     size = (len(dict.fromkeys(scenarios)) * len(speeds or [None]) * len(mus or [None])
-            * len(seeds))
+            * len(seeds) * len(controller_axis) * len(estimator_axis)
+            * len(dict.fromkeys(vehicles or [None])) * len(dict.fromkeys(noise or [None])))
     if size > MAX_GRID_EPISODES:
         raise UserError(f"sweep: the grid has {size} episodes; allowed: at most "
                         f"{MAX_GRID_EPISODES} (split it into several sweeps)")
     if any(s < 0 for s in seeds):
         raise UserError(f"--seeds: {min(seeds)} is negative; allowed: integers >= 0")
-    controllers.REGISTRY.get(controller)
-    if estimator is not None:
-        estimators.resolve(estimator)
+    for name in controller_axis:
+        controllers.REGISTRY.get(name)
+    for name in estimator_axis:
+        if name is not None:
+            estimators.resolve(name)
     points: dict[str, GridPoint] = {}
     for name in dict.fromkeys(scenarios):
-        for speed, mu in itertools.product(speeds or [None], mus or [None]):
-            sc = scenario_mod.load(name, speed_kmh=speed, mu=mu, sets=list(sets))
-            digest = _config_sha256(sc)
-            for seed in seeds:
-                point = GridPoint(name, sc.name, sc.source, float(sc.speed_kmh),
-                                  float(sc.road.mu), int(seed), tuple(sets), digest, controller,
-                                  estimator)
-                points.setdefault(point.id, point)
+        own = scenario_mod.load(name, sets=list(sets))
+        vehicle_axis = _axis_sets(sets, "vehicle", vehicles, "--vehicles", own.vehicle)
+        noise_axis = _axis_sets(sets, "sim.noise", noise, "--noise", own.sim.noise)
+        for vehicle_set, noise_set in itertools.product(vehicle_axis, noise_axis):
+            point_sets = sets + vehicle_set + noise_set
+            for speed, mu in itertools.product(speeds or [None], mus or [None]):
+                sc = scenario_mod.load(name, speed_kmh=speed, mu=mu, sets=list(point_sets))
+                digest = _config_sha256(sc)
+                for ctrl, est, seed in itertools.product(controller_axis, estimator_axis,
+                                                          seeds):
+                    # The point names the estimator that runs: none given, the controller's.
+                    est = est or getattr(controllers.REGISTRY.get(ctrl), "default_estimator",
+                                         None)
+                    point = GridPoint(name, sc.name, sc.source, float(sc.speed_kmh),
+                                      float(sc.road.mu), int(seed), point_sets, digest, ctrl,
+                                      est, sc.vehicle, sc.sim.noise)
+                    points.setdefault(point.id, point)
     return list(points.values())

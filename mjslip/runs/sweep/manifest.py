@@ -9,6 +9,14 @@
 directory; None on error), ``sha256``, ``config_sha256``, ``ticks``,
 ``wall_time_s`` and ``sim_time_s``. It is written one episode per line,
 atomically, by the sweep's parent process alone (``Manifest.save``).
+``parameters`` also names the resolved ``vehicle`` and sensor ``noise``
+(absent in manifests written before they were recorded).
+
+``read`` validates every entry (``ENTRY_TYPES``, ``PARAMETER_TYPES``, unique
+ids): a damaged manifest is one ``UserError`` naming the entry and the key.
+Each episode file carries its own manifest entry (less its file checksum)
+and the checksum of its data in its Parquet metadata, so ``repair`` can
+rebuild a missing, truncated or damaged manifest from the files alone.
 """
 
 from __future__ import annotations
@@ -34,19 +42,86 @@ def sha256_file(path: Path) -> str:
     return digest.hexdigest()
 
 
+_NUMBER = (int, float)
+_TEXT_OR_NONE = (str, type(None))
+ENTRY_TYPES = {
+    "id": str, "scenario": str, "source": _TEXT_OR_NONE, "parameters": dict, "status": str,
+    "error": _TEXT_OR_NONE, "error_type": _TEXT_OR_NONE, "lost_control": (bool, type(None)),
+    "metrics": (dict, type(None)), "file": _TEXT_OR_NONE, "sha256": _TEXT_OR_NONE,
+    "config_sha256": str, "ticks": (int, type(None)), "wall_time_s": (*_NUMBER, type(None)),
+    "sim_time_s": (*_NUMBER, type(None)),
+}
+"""Every key of a manifest entry and the JSON types it may hold."""
+PARAMETER_TYPES = {"speed_kmh": _NUMBER, "mu": _NUMBER, "seed": int, "sets": list,
+                   "controller": str, "estimator": _TEXT_OR_NONE}
+"""Every key of an entry's ``parameters`` (``vehicle`` and ``noise`` are optional: older
+manifests lack them)."""
+STATUSES = ("ok", "error")
+
+
+def _type_names(types) -> str:
+    types = types if isinstance(types, tuple) else (types,)
+    names = {bool: "true/false", int: "an integer", float: "a number", str: "text",
+             dict: "an object", list: "a list", type(None): "null"}
+    return " or ".join(dict.fromkeys(names[t] for t in types))
+
+
+def entry_problem(entry) -> str | None:
+    """What is wrong with one manifest entry (None if nothing)."""
+    if not isinstance(entry, dict):
+        return "is not an object"
+    for key, types in ENTRY_TYPES.items():
+        if key not in entry:
+            return f"has no {key!r}"
+        value = entry[key]
+        if not isinstance(value, types) or (isinstance(value, bool) and bool not in (
+                types if isinstance(types, tuple) else (types,))):
+            return f"{key!r} is {value!r}; expected {_type_names(types)}"
+    for key, types in PARAMETER_TYPES.items():
+        value = entry["parameters"].get(key, KeyError)
+        if value is KeyError:
+            return f"has no 'parameters.{key}'"
+        if not isinstance(value, types) or isinstance(value, bool):
+            return f"'parameters.{key}' is {value!r}; expected {_type_names(types)}"
+    if entry["status"] not in STATUSES:
+        return f"'status' is {entry['status']!r}; expected one of {', '.join(STATUSES)}"
+    if entry["status"] == "ok":
+        for key in ("file", "sha256", "metrics"):
+            if entry[key] is None:
+                return f"has status 'ok' but no {key!r}"
+        if Path(entry["file"]).is_absolute() or ".." in Path(entry["file"]).parts:
+            return f"'file' {entry['file']!r} points outside the sweep directory"
+    return None
+
+
+def _repair_hint(out_dir) -> str:
+    return f"rebuild it from the episode files with `mjslip sweep --repair --out {out_dir}`"
+
+
 def read(out_dir: str | Path) -> dict:
-    """The parsed manifest of a sweep directory (see the module doc); UserError if it is none."""
+    """The parsed and validated manifest of a sweep directory (see the module doc);
+    UserError naming the first damaged entry and key."""
     path = Path(out_dir) / MANIFEST
     if not path.is_file():
         raise UserError(f"{path}: no such file; {out_dir} is not a sweep directory")
     try:
         obj = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: not valid JSON: {exc}") from None
+        raise UserError(f"{path}: not valid JSON ({exc}); {_repair_hint(out_dir)}") from None
     if (not isinstance(obj, dict) or obj.get("format") != MANIFEST_FORMAT
             or not isinstance(obj.get("episodes"), list)):
         raise UserError(f"{path}: not an mjslip sweep manifest (expected format "
                         f"{MANIFEST_FORMAT!r} and an 'episodes' list)")
+    seen: dict[str, int] = {}
+    for index, item in enumerate(obj["episodes"]):
+        problem = entry_problem(item)
+        name = f"episode {index}" + (f" ({item['id']!r})" if isinstance(item, dict)
+                                     and isinstance(item.get("id"), str) else "")
+        if problem is None and item["id"] in seen:
+            problem = f"repeats the id of episode {seen[item['id']]}"
+        if problem is not None:
+            raise UserError(f"{path}: {name} {problem}; {_repair_hint(out_dir)}")
+        seen[item["id"]] = index
     return obj
 
 
@@ -84,7 +159,8 @@ def entry(point, result: dict) -> dict:
         "id": point.id, "scenario": point.name, "source": point.source,
         "parameters": {"speed_kmh": point.speed_kmh, "mu": point.mu, "seed": point.seed,
                        "sets": list(point.sets), "controller": point.controller,
-                       "estimator": point.estimator},
+                       "estimator": point.estimator, "vehicle": point.vehicle,
+                       "noise": point.noise},
         "status": result["status"], "error": result["error"],
         "error_type": result["error_type"],
         "lost_control": bool(result["metrics"]["lost_control"]) if ok else None,
