@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -40,11 +41,19 @@ def _seed(text: str) -> int:
 
 
 def _make_parent(path: Path, flag: str) -> None:
-    """Create path's parent directory, or fail with one line naming it."""
+    """Create path's parent directory and check a file can be written in it (a probe file
+    made and removed), or fail with one line naming it: before anything is simulated."""
+    import tempfile
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{flag} {path}: cannot create {path.parent}: {exc.strerror}") from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".mjslip-probe.", dir=path.parent)
+    except OSError as exc:
+        raise UserError(f"{flag} {path}: cannot write in {path.parent}: {exc.strerror}") from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def _print_json(obj) -> None:
@@ -386,6 +395,11 @@ def cmd_limit(args) -> int:
         print(f"  {t.speed_kmh:4d} km/h {verdict}; path asks {t.path_peak_ay_g:.2f} g, tracking "
               f"error {t.tracking_error_m:.3f} m", file=sys.stderr, flush=True)
 
+    from mjslip.protocols import scenario as scenario_mod
+    combos = [(name, vehicle, mu) for name in args.scenario for vehicle in args.vehicle or [None]
+              for mu in args.mu]
+    for name, vehicle, mu in combos:  # every bad argument fails before any output
+        scenario_mod.load(name, mu=mu, sets=list(args.set), vehicle=vehicle)
     rows = []  # progress goes to stderr, so that stdout is the result alone
     for name in args.scenario:
         for vehicle in args.vehicle or [None]:

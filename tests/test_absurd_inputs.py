@@ -43,3 +43,31 @@ def test_loading_an_unknown_column_names_it(tmp_path):
                  "--quiet"]) == 0
     with pytest.raises(UserError, match=r"no log column 'nosuch'; it has \d+ columns"):
         data.load(tmp_path / "s", columns=["nosuch"])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["render", "slalom-18m", "--out", "/proc/x.mp4"],
+     "--out /proc/x.mp4: cannot write in /proc"),
+    (["sweep", "straight", "--out", "/proc/x/y"], "--out /proc/x/y: cannot create it"),
+    (["limit", "slalom-18m", "--mu", "9"], "road.mu=9.0: out of range, allowed (0, 2]"),
+    (["run", "s-road-traffic", "--set", "traffic.3.speed_kmh=50"],
+     "--set traffic.3.speed_kmh: traffic is a list of 3 tables; index it with 0 to 2"),
+    (["run", "split-mu-braking", "--set", "road.patches.0.mu=0.5"],
+     "the scenario has no road.patches list to index"),
+    (["run", "slalom-18m", "--set", "duration_s.x=1"], "--set duration_s.x: duration_s is not "
+                                                        "a table"),
+])
+def test_a_bad_destination_or_key_is_one_line_before_anything_runs(args, message, capsys):
+    assert main(args) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mjslip: error: ") and captured.out == ""
+    assert message in lines[0]
+
+
+def test_set_indexes_a_list_of_tables():
+    from mjslip.protocols import scenario
+    own = scenario.load("s-road-traffic")
+    changed = scenario.load("s-road-traffic", sets=["traffic.1.speed_kmh=33"])
+    assert changed.traffic[1].speed_kmh == 33 != own.traffic[1].speed_kmh
+    assert changed.traffic[0] == own.traffic[0] and changed.traffic[2] == own.traffic[2]

@@ -317,13 +317,27 @@ def parse_value(text: str) -> Any:
 
 
 def _set_dotted(table: dict, dotted: str, value: Any) -> None:
+    """Set a dotted key; a number after a list of tables indexes it (``traffic.0.speed_kmh``)."""
     *parents, leaf = dotted.split(".")
-    for part in parents:
-        child = table.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise UserError(f"--set {dotted}: {part!r} is not a table")
-        table = child
-    table[leaf] = value
+    node: Any = table
+    for depth, part in enumerate(parents + [leaf]):
+        where = ".".join((parents + [leaf])[:depth]) or "the scenario"
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise UserError(f"--set {dotted}: {where} is a list of {len(node)} tables; "
+                                f"index it with 0 to {len(node) - 1}, not {part!r}")
+            part = int(part)
+        elif not isinstance(node, dict):
+            raise UserError(f"--set {dotted}: {where} is not a table")
+        if depth == len(parents):
+            node[part] = value
+            return
+        following = (parents + [leaf])[depth + 1]
+        if isinstance(node, dict) and part not in node and following.isdigit():
+            name = ".".join((parents + [leaf])[:depth + 1])
+            raise UserError(f"--set {dotted}: the scenario has no {name} list to index; "
+                            f"give the whole list, e.g. --set '{name}=[{{...}}]'")
+        node = node.setdefault(part, {}) if isinstance(node, dict) else node[part]
 
 
 def load(name_or_path: str, speed_kmh: float | None = None, mu: float | None = None,

@@ -98,7 +98,10 @@ def _prepare_out_dir(out_dir: Path, repair: bool) -> None:
             if files and not repair:
                 raise UserError(f"--out {out_dir}: has {len(files)} episode files but no "
                                 f"{MANIFEST}; rebuild it from them with --repair")
-    (out_dir / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
+    try:
+        (out_dir / EPISODES_DIR).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--out {out_dir}: cannot create it ({exc.strerror})") from None
 
 
 class _Lock:
