@@ -301,7 +301,7 @@ def test_set_overrides_speed_and_mu_arguments():
 @pytest.mark.parametrize("item, fragments", [
     ("nokey", ["--set 'nokey'", "KEY=VALUE"]),
     ("=3", ["--set '=3'", "KEY=VALUE"]),
-    ("road.mu.x=1", ["--set road.mu.x", "'mu' is not a table"]),
+    ("road.mu.x=1", ["--set road.mu.x", "road.mu is not a table"]),
 ])
 def test_set_malformed(item, fragments):
     with pytest.raises(UserError) as info:
