@@ -11,6 +11,8 @@ import sys
 import time
 from pathlib import Path
 
+from mjslip import data
+
 COMMAND = [sys.executable, "-m", "mjslip.cli", "sweep", "straight", "--set", "duration_s=4",
            "--speeds", "40,50,60,70,80,90", "--workers", "2", "--quiet"]
 
@@ -46,6 +48,9 @@ def test_a_sweep_whose_parent_was_killed_resumes_at_once(tmp_path):
     assert f"took over the lock of sweep pid {proc.pid}, which is gone" in again.stderr
     ids = episodes_ok(out)
     assert len(ids) == 6 == len(set(ids))
+    table = data.load(out, columns=["t_s"])  # every file checked against its checksum
+    assert sorted(set(table.column("episode").to_pylist())) == sorted(ids)
+    assert sorted(p.stem for p in (out / "episodes").iterdir()) == sorted(ids)
 
 
 def test_sigterm_keeps_the_finished_episodes_and_exits_143(tmp_path):
