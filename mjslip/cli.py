@@ -499,6 +499,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from mjslip.runs.sweep import command as sweep_command  # light: the rest loads when it runs
     sweep_command.add_parser(sub)
+    sweep_command.add_table_parser(sub)
 
     p = sub.add_parser("car", help="print the vehicle parameters")
     _vehicle_arg(p, default="seed000")

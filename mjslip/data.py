@@ -1,10 +1,13 @@
 """Sweep datasets: read what ``mjslip sweep`` wrote.
 
 A sweep directory holds ``manifest.json`` (``manifest(DIR)``; see
-``mjslip.runs.sweep.manifest``) and ``episodes/*.parquet`` (one file per
+``mjslip.runs.sweep.manifest``; ``table(DIR)`` is one row per episode with
+its parameters and metrics, ``pivot(table, metric)`` groups them by
+scenario x speed x mu: ``mjslip.runs.sweep.table``) and ``episodes/*.parquet`` (one file per
 episode, one row per control tick). ``load(DIR)`` returns every episode
-whose status is "ok" as one ``pyarrow.Table`` (call ``.to_pandas()`` on it
-if pandas is installed; mjslip itself does not need pandas), with nine
+whose status is "ok" as one ``pyarrow.Table`` (``to_pandas(table)`` converts
+it if the optional extra ``mjslip[pandas]`` is installed; mjslip itself does
+not need pandas), with nine
 metadata columns in front of the log columns:
 
     episode     str      the episode id (also the file's stem)
@@ -41,11 +44,23 @@ import pyarrow.parquet as pq
 from mjslip.errors import UserError
 from mjslip.runs.logs import parquet_metadata
 from mjslip.runs.sweep.manifest import read as manifest, verified_path
+from mjslip.runs.sweep.table import episodes as table, pivot
 from mjslip.sim.layout import KNOWN_LOG_SCHEMAS
 
 META_COLUMNS = ("episode", "scenario", "speed_kmh", "mu", "seed", "vehicle", "noise",
                 "controller", "estimator")
-__all__ = ["load", "manifest", "META_COLUMNS"]
+__all__ = ["load", "manifest", "table", "pivot", "to_pandas", "META_COLUMNS"]
+
+
+def to_pandas(table: pa.Table):
+    """``table.to_pandas()``, or a ``UserError`` naming the optional extra if pandas is
+    missing (mjslip itself does not need pandas)."""
+    try:
+        import pandas  # noqa: F401
+    except ModuleNotFoundError:
+        raise UserError("pandas is not installed; it is an optional extra: "
+                        "pip install 'mjslip[pandas]' (or pip install pandas)") from None
+    return table.to_pandas()
 
 
 def _check_schema(path: Path) -> None:

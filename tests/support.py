@@ -27,6 +27,23 @@ G = 9.81
 CONE_RADIUS_M = 0.15
 """Cone radius the courses document, m."""
 
+# A 3 m pad and a constant steer of 0.2 rad: the car leaves the road. Its own
+# duration (8 s) leaves margin over the departure time (about 3.7 s at 60 km/h).
+NARROW_TOML = """\
+name = "narrow"
+description = "A 3 m road and a constant steer: the car leaves the road."
+duration_s = 8.0
+speed_kmh = 60.0
+
+[road]
+width_m = 3.0
+
+[steer]
+kind = "constant"
+amplitude_rad = 0.2
+"""
+
+
 
 @dataclasses.dataclass(frozen=True)
 class Case:

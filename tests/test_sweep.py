@@ -27,24 +27,10 @@ from mjslip.protocols import scenario
 from mjslip.runs import run as run_mod
 from mjslip.runs.plan import make_plan
 from mjslip.runs.sweep.manifest import sha256_file
+from support import NARROW_TOML
 
 SHORT = ("--set", "duration_s=1")
 
-# A 3 m pad and a constant steer of 0.2 rad: the car leaves the road. Its own
-# duration (8 s) leaves margin over the departure time (about 3.7 s at 60 km/h).
-NARROW_TOML = """\
-name = "narrow"
-description = "A 3 m road and a constant steer: the car leaves the road."
-duration_s = 8.0
-speed_kmh = 60.0
-
-[road]
-width_m = 3.0
-
-[steer]
-kind = "constant"
-amplitude_rad = 0.2
-"""
 
 
 def sweep_cli(capsys, *args: str):

@@ -111,3 +111,52 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print a summary object on stdout")
     p.set_defaults(func=cmd_sweep)
     return p
+
+
+def cmd_table(args) -> int:
+    from mjslip.runs.sweep import table as table_mod
+    episodes = table_mod.episodes(args.dir)
+    if args.columns:
+        wanted = list(dict.fromkeys(s.strip() for s in args.columns.split(",")))
+        unknown = [c for c in wanted if c not in episodes.column_names]
+        if unknown:
+            raise UserError(f"--columns: no column {', '.join(map(repr, unknown))}; the table "
+                            f"has {', '.join(episodes.column_names)}")
+        shown = episodes.select(list(dict.fromkeys(["episode", *wanted])))
+    else:
+        shown = episodes
+    grouped = table_mod.pivot(episodes, args.pivot)
+    if args.format == "md":
+        print(table_mod.markdown_rows(shown))
+        print()
+        print(table_mod.markdown_pivot(grouped, args.pivot))
+    elif args.format == "csv":
+        import pyarrow.csv as pacsv
+        pacsv.write_csv(grouped if args.grouped else shown, sys.stdout.buffer)
+    else:
+        rows = (grouped if args.grouped else shown).to_pylist()
+        print(json.dumps(rows, indent=1, allow_nan=False))
+    return 0
+
+
+def add_table_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "table", help="a sweep's results: one row per episode, and a pivot by scenario x "
+                      "speed x mu",
+        description="One row per episode of a sweep (grid parameters, status, lost control, "
+                    "every metric) read from DIR/manifest.json, and a pivot by scenario x "
+                    "speed x mu (lost control / ok episodes, or the median of --pivot METRIC).")
+    p.add_argument("dir", metavar="DIR", help="a sweep directory (`mjslip sweep --out DIR`)")
+    p.add_argument("--format", choices=("md", "csv", "json"), default="md",
+                   help="md: both tables as Markdown (default); csv, json: the episode rows, "
+                        "or with --grouped the pivot's rows")
+    p.add_argument("--pivot", metavar="METRIC",
+                   help="the metric whose median over seeds fills the pivot (default: lost "
+                        "control / ok episodes)")
+    p.add_argument("--grouped", action="store_true",
+                   help="csv and json: print the pivot's rows (one per group) instead of the "
+                        "episodes")
+    p.add_argument("--columns", metavar="NAME,...",
+                   help="only these columns of the episode rows (the episode id always)")
+    p.set_defaults(func=cmd_table)
+    return p
