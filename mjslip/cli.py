@@ -56,6 +56,11 @@ def _make_parent(path: Path, flag: str) -> None:
     os.unlink(probe)
 
 
+def _progress_line(line: str) -> None:
+    """Progress of a long command: on stderr (stdout is the result), flushed at once."""
+    print(line, file=sys.stderr, flush=True)
+
+
 def _print_json(obj) -> None:
     from mjslip.runs.logs import jsonable
     print(json.dumps(obj, indent=2, default=jsonable))
@@ -244,7 +249,7 @@ def cmd_scenarios(args) -> int:
 
 def cmd_check(args) -> int:
     from mjslip.lab import checks
-    report = checks.run_all(args.vehicle, progress=None if args.json else print)
+    report = checks.run_all(args.vehicle, progress=_progress_line)
     if args.json:
         _print_json(report)
     else:
@@ -254,7 +259,8 @@ def cmd_check(args) -> int:
 
 def cmd_bench(args) -> int:
     from mjslip.lab import bench
-    report = bench.run(repeats=args.repeats, sweep_workers=args.sweep_workers)
+    report = bench.run(repeats=args.repeats, sweep_workers=args.sweep_workers,
+                       progress=_progress_line)
     if args.json:
         _print_json(report)
     else:

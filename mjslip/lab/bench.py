@@ -101,8 +101,10 @@ def sweep_throughput(workers: int = 2) -> dict:
     }
 
 
-def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
-    """Benchmark report (see the module doc); medians over ``repeats`` runs."""
+def run(repeats: int = 5, sweep_workers: int | None = 2, progress=None) -> dict:
+    """Benchmark report (see the module doc); medians over ``repeats`` runs. ``progress``:
+    called with a line as each stage starts."""
+    say = progress or (lambda line: None)
     if repeats < 1:
         raise UserError(f"--repeats {repeats}: allowed: 1 or more")
     sc = scenario_mod.load(SCENARIO, sets=[f"duration_s={DURATION_S:g}"])
@@ -121,6 +123,7 @@ def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
     closed, bare, narma = [], [], []  # (wall s, CPU s) per repeat
     with tempfile.TemporaryDirectory(prefix="mjslip-bench-") as tmp:
         # Warm-up (numba compile or cache load, first parquet write), untimed.
+        say("bench: warm-up (compile, first writes)")
         nstep, _, _ = _closed_loop_once(plan, Path(tmp) / "warm-up")
         _closed_loop_once(narma_plan, Path(tmp) / "warm-up-narma")
         state_out = np.empty((1, nstep, state0.size))
@@ -128,6 +131,7 @@ def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
         _bare_once(car.model, bare_data, state0, nstep, state_out, sensor_out)
         # Interleaved, so a change in machine load hits both alike.
         for i in range(repeats):
+            say(f"bench: closed loop, NARMA-L2 loop and bare stepping, repeat {i + 1}/{repeats}")
             closed.append(_closed_loop_once(plan, Path(tmp) / f"run{i}")[1:])
             narma.append(_closed_loop_once(narma_plan, Path(tmp) / f"narma{i}")[1:])
             bare.append(_bare_once(car.model, bare_data, state0, nstep, state_out, sensor_out))
@@ -163,9 +167,12 @@ def run(repeats: int = 5, sweep_workers: int | None = 2) -> dict:
     # The sweep forks its workers before torch is loaded (their peak memory is the sweep's
     # own), and the learning figures come last (peak_rss_mb above is the run's).
     if sweep_workers:
+        say(f"bench: sweep throughput ({sweep_workers} workers)")
         report.update(sweep_throughput(sweep_workers))
     from mjslip.lab import bench_learning
+    say("bench: Levenberg-Marquardt training")
     report.update(bench_learning.lm_train())
+    say("bench: estimator and controller steps")
     report.update(bench_learning.estimator_steps())
     report.update(bench_learning.controller_step())
     return report

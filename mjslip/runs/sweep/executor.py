@@ -151,10 +151,15 @@ def _remove_stale_temporaries(out_dir: Path) -> None:
 
 
 class _Progress:
+    """A tqdm bar on a terminal; otherwise (a log file, a pipe) one plain line per finished
+    episode."""
+
     def __init__(self, total: int, enabled: bool, echo: bool):
         self.echo = echo
         self.bar = None
-        if enabled and total:
+        self.lines = enabled and total and not sys.stderr.isatty()
+        self.total, self.done, self.started = total, 0, time.perf_counter()
+        if enabled and total and not self.lines:
             from tqdm import tqdm
 
             class Bar(tqdm):
@@ -171,10 +176,16 @@ class _Progress:
         else:
             print(line, file=sys.stderr)
 
-    def update(self, errors: int) -> None:
+    def update(self, errors: int, what: str) -> None:
+        self.done += 1
         if self.bar is not None:
             self.bar.set_postfix_str(f"{errors} errors", refresh=False)
             self.bar.update(1)
+        elif self.lines:
+            elapsed = time.perf_counter() - self.started
+            left = elapsed / self.done * (self.total - self.done)
+            print(f"sweep: {self.done}/{self.total} {what} ({errors} errors; {elapsed:.0f} s "
+                  f"elapsed, about {left:.0f} s left)", file=sys.stderr, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
@@ -326,7 +337,7 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
           progress: bool = True, echo: bool = True, repair: bool = False) -> dict:
     """Run the grid points not already done in ``out_dir``; returns the summary.
 
-    ``progress``: a tqdm bar on stderr (only if stderr is a terminal);
+    ``progress``: a tqdm bar on stderr if it is a terminal, else one line per episode;
     ``echo``: one stderr line per episode error or rerun file;
     ``repair``: first rebuild the manifest from the episode files
     (``mjslip.runs.sweep.repair``; its report is the summary's ``repair``).
@@ -358,7 +369,7 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
             if why:
                 show.note(f"{point.id}: rerunning: {why}")
             todo.append(point)
-        show = _Progress(len(todo), progress and sys.stderr.isatty(), echo)
+        show = _Progress(len(todo), progress, echo)
 
         def record(point: GridPoint, result: dict) -> None:
             if result["status"] != "ok":
@@ -368,7 +379,7 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
             manifest.set(entry(point, result))
             manifest.save()
             counts["ran"] += 1
-            show.update(counts["errors"])
+            show.update(counts["errors"], f"{point.id} {result['status']}")
 
         restore = _on_ctrl_c(stop)
         try:
