@@ -21,6 +21,8 @@ from mjslip.constants import GRAVITY_MPS2
 from mjslip.errors import SimulationDiverged, UserError
 
 EXIT_CHECK_FAILED, EXIT_USER_ERROR, EXIT_DIVERGED = 1, 2, 3
+EXIT_BROKEN_PIPE = 141
+"""128 + SIGPIPE: what a shell reports for a program that wrote into a closed pipe."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -192,7 +194,8 @@ def cmd_view(args) -> int:
 
 
 def _video_args(p) -> None:
-    p.add_argument("--camera", choices=("chase", "top"), default="chase")
+    p.add_argument("--camera", choices=("chase", "top"), default="chase",
+                   help="video camera (default chase)")
     p.add_argument("--fps", type=float, default=30.0,
                    help="frames per second (rounded to a whole number of control ticks)")
     p.add_argument("--width", type=int, default=640, help="camera image width, px (x16)")
@@ -223,7 +226,21 @@ def cmd_car(args) -> int:
             for row in rows:
                 print(f"| `{row['parameter']}` | {row['value']} | {row['source']} |")
         return 0
-    info = {"vehicle": preset.name, **vehicle_params(world.model).summary()}
+    from mjslip.vehicle import car_keys
+    params = vehicle_params(world.model)
+    if args.keys:
+        rows = car_keys.table(world.model, params)
+        if args.json:
+            _print_json(rows)
+        else:
+            for r in rows:
+                bracket = "(" if r["low_open"] else "["
+                print(f"{r['key']:44s} {r['value']:<12.6g} {r['unit']:7s} "
+                      f"{bracket}{r['low']:g}, {r['high']:g}]  {r['doc']}")
+        return 0
+    # The derived figures, then every --set car.* key under its own name.
+    info = {"vehicle": preset.name, **params.summary()}
+    info.update({k: v for k, v in car_keys.values(world.model, params).items() if k not in info})
     if args.json:
         _print_json(info)
     else:
@@ -234,6 +251,13 @@ def cmd_car(args) -> int:
 
 def cmd_scenarios(args) -> int:
     from mjslip.protocols import scenario
+    if args.show:
+        from mjslip.schema import to_toml
+        sc = scenario.load(args.show)
+        print(f"# {args.show}: every field, resolved, with its meaning and allowed values "
+              f"(from {sc.source}).\n# Save it as a .toml file, edit it, and run that file.")
+        print(to_toml(sc, skip=("source",)), end="")
+        return 0
     rows = []
     for name, path in scenario.registered().items():
         sc = scenario.load(name)
@@ -472,11 +496,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario field (dotted key), e.g. steer.kind=step")
     _door_args(p)
-    p.add_argument("--seed", type=_seed, default=0)
-    p.add_argument("--noise", choices=("default", "none"))
+    p.add_argument("--seed", type=_seed, default=0,
+                   help="sensor-noise and excitation seed (default 0): same seed, same numbers")
+    p.add_argument("--noise", choices=("default", "none"),
+                   help="sensor noise model (default: the scenario's sim.noise)")
     p.add_argument("--out", help="run directory (new or empty); default runs/NAME-seedN-TIME")
-    p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-plots", action="store_true",
+                   help="write the log and summary only (no PNGs)")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.add_argument("--video", action="store_true",
                    help="also write video.mp4 (headless, see `mjslip render`)")
     _video_args(p)
@@ -487,9 +514,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the .mp4 file to write")
     p.add_argument("--speed", type=float, help="entry/target speed, km/h")
     p.add_argument("--mu", type=float, help="road friction coefficient")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field (dotted key), e.g. steer.kind=step")
     _door_args(p)
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--seed", type=_seed, default=0,
+                   help="sensor-noise and excitation seed (default 0): same seed, same numbers")
     _video_args(p)
     p.set_defaults(func=cmd_render)
 
@@ -499,8 +528,10 @@ def build_parser() -> argparse.ArgumentParser:
     _door_args(p)
     p.add_argument("--speed", type=float, help="entry/target speed, km/h")
     p.add_argument("--mu", type=float, help="road friction coefficient")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--seed", type=_seed, default=0)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario field (dotted key), e.g. steer.kind=step")
+    p.add_argument("--seed", type=_seed, default=0,
+                   help="sensor-noise and excitation seed (default 0): same seed, same numbers")
     p.set_defaults(func=cmd_view)
 
     from mjslip.runs.sweep import command as sweep_command  # light: the rest loads when it runs
@@ -511,24 +542,32 @@ def build_parser() -> argparse.ArgumentParser:
     _vehicle_arg(p, default="seed000")
     p.add_argument("--provenance", action="store_true",
                    help="the values the vehicle preset sets and their sources (a Markdown table)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--keys", action="store_true",
+                   help="every key --set car.KEY accepts for this vehicle: value, unit, range, "
+                        "meaning")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a car parameter override, e.g. car.mass_kg=1500 (see --keys)")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_car)
 
     p = sub.add_parser("scenarios", help="list the registered scenarios")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--show", metavar="NAME",
+                   help="print one scenario (a name or a TOML path) as TOML with every field, "
+                        "its doc line and allowed values")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_scenarios)
 
     for kind in ("controllers", "estimators"):
         p = sub.add_parser(kind, help=f"list the registered {kind}")
-        p.add_argument("--json", action="store_true")
+        p.add_argument("--json", action="store_true", help="print JSON on stdout")
         p.set_defaults(func=_registry_command(kind))
 
     p = sub.add_parser("estimator", help="train a trained estimator on sweeps, or score one",
                        description="train: fit a registered estimator on sweep directories and "
                                    "write a model directory; eval: RMSE of an estimator (name "
                                    "or model directory) per episode of sweep directories.")
-    p.add_argument("action", choices=("train", "eval"))
+    p.add_argument("action", choices=("train", "eval"),
+                   help="train a model directory, or score an estimator")
     p.add_argument("name", help="registered estimator (train), or name or model directory (eval)")
     p.add_argument("sweeps", nargs="+", metavar="SWEEP", help="sweep directories")
     p.add_argument("--out", help="model directory to write (train; new or empty)")
@@ -541,7 +580,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cut-manoeuvres", action="store_true",
                    help="cut manoeuvre episodes to the manoeuvre, as seed 001's protocol does")
     _vehicle_arg(p)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_estimator)
 
     p = sub.add_parser("controller", help="identify the NARMA-L2 loops on sweeps, or score a "
@@ -550,7 +589,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "the random-hold controller, written to --out DIR/LOOP/; "
                                    "eval: a registered controller's slip-control scores on "
                                    "scenarios, per mu, median and spread over seeds.")
-    p.add_argument("action", choices=("identify", "eval"))
+    p.add_argument("action", choices=("identify", "eval"),
+                   help="identify the NARMA-L2 loops, or score a controller")
     p.add_argument("name", help="narma-l2 (identify), or a registered controller (eval)")
     p.add_argument("inputs", nargs="+", metavar="SWEEP|SCENARIO",
                    help="identify: sweep directories; eval: scenarios")
@@ -564,7 +604,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", default="0", metavar="N,...", help="eval: seeds (default 0)")
     p.add_argument("--seed", type=_seed, default=0, help="identify: split and initial weights")
     _vehicle_arg(p)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_controller)
 
     p = sub.add_parser("experiment", help="reproducible experiments with a report",
@@ -574,7 +614,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "slip-control: seed 000's NARMA-L2 identified on a "
                                    "random-hold sweep and run in closed loop against driver "
                                    "and pid, report.md + tables.json + figures in --out.")
-    p.add_argument("name", choices=("sideslip-protocol", "slip-control"))
+    p.add_argument("name", choices=("sideslip-protocol", "slip-control"),
+                   help="which experiment (README: Experiments)")
     p.add_argument("--out", required=True, help="experiment directory")
     p.add_argument("--quick", action="store_true", help="reduced grid, one seed (< 3 min)")
     p.add_argument("--seeds", metavar="N,...", help="seeds (default 0,1,2; --quick 0)")
@@ -584,16 +625,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser("check", help="virtual test rigs")
-    p.add_argument("what", choices=("physics",))
+    p.add_argument("what", choices=("physics",),
+                   help="physics: tyre rig, cornering, limit and low-mu checks")
     _vehicle_arg(p, default="seed000")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("bench", help="closed-loop against bare MuJoCo stepping")
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=5,
+                   help="timed repeats; figures are medians (default 5)")
     p.add_argument("--sweep-workers", type=int, default=2,
                    help="processes for the seed-001 grid sweep (0 = skip it)")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("limit", help="the highest entry speed that passes a cone course",
@@ -630,6 +673,11 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationDiverged as exc:
         print(f"mjslip: simulation diverged: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
+    except BrokenPipeError:
+        # The reader left (`mjslip car --json | head`): stop quietly, as a program killed by
+        # SIGPIPE would, and keep Python from complaining while it flushes stdout at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except OSError as exc:  # a path the user gave that cannot be read or written
         print(f"mjslip: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_USER_ERROR

@@ -5,5 +5,12 @@ class UserError(Exception):
     """Bad input: a wrong file, key or value. The message names what and why."""
 
 
+def did_you_mean(name: str, candidates) -> str:
+    """' (did you mean 'x'?)' for the nearest candidate to a mistyped name, else ''."""
+    import difflib
+    near = difflib.get_close_matches(str(name), [str(c) for c in candidates], n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
+
+
 class SimulationDiverged(RuntimeError):
     """The simulation became non-physical; the message names time and quantity."""

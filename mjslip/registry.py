@@ -11,12 +11,11 @@ one ``UserError`` naming the allowed names and the nearest match.
 
 from __future__ import annotations
 
-import difflib
 import importlib
 import pkgutil
 from typing import Generic, Iterator, TypeVar
 
-from mjslip.errors import UserError
+from mjslip.errors import UserError, did_you_mean
 
 T = TypeVar("T")
 
@@ -60,7 +59,6 @@ class Registry(Generic[T]):
         if name in self._entries:
             return self._entries[name]
         flag = flag or f"--{self.kind}"
-        near = difflib.get_close_matches(name, self._entries, n=1)
-        hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise UserError(f"{flag} {name!r}: unknown {self.kind}{hint}; allowed: "
+        raise UserError(f"{flag} {name!r}: unknown {self.kind}"
+                        f"{did_you_mean(name, self._entries)}; allowed: "
                         f"{', '.join(self.names())}")

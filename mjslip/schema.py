@@ -17,7 +17,7 @@ import dataclasses
 import math
 import typing
 
-from mjslip.errors import UserError
+from mjslip.errors import UserError, did_you_mean
 
 
 def field(default, doc: str, low=None, high=None, low_open: bool = True, choices=None,
@@ -80,7 +80,8 @@ def _value(dotted: str, value, kind, meta: dict, where: str):
         if not isinstance(value, str):
             raise UserError(f"{where}: {dotted}={value!r} must be a string")
         if meta.get("choices") and value not in meta["choices"]:
-            raise UserError(f"{where}: {dotted}={value!r}; allowed: {', '.join(meta['choices'])}")
+            raise UserError(f"{where}: {dotted}={value!r}{did_you_mean(value, meta['choices'])}; "
+                            f"allowed: {', '.join(meta['choices'])}")
         return value
     if kind is bool:
         if not isinstance(value, bool):
@@ -119,7 +120,56 @@ def build(cls, table: dict, prefix: str = "", where: str = ""):
     for key, value in table.items():
         dotted = f"{prefix}{key}"
         if key not in fields:
-            raise UserError(f"{where}: unknown key {dotted!r}; allowed: "
+            raise UserError(f"{where}: unknown key {dotted!r}"
+                            f"{did_you_mean(dotted, [prefix + k for k in fields])}; allowed: "
                             f"{', '.join(prefix + k for k in fields)}")
         values[key] = _value(dotted, value, hints[key], fields[key].metadata, where)
     return cls(**values)
+
+
+def toml_value(value) -> str:
+    """A Python value as a TOML value (as ``--set`` and scenario files take it)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        if isinstance(value, float) and not math.isfinite(value):
+            return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()) + "}"
+    raise TypeError(f"no TOML form for {type(value).__name__}")
+
+
+def _doc_comment(meta: dict) -> str:
+    parts = [meta.get("doc") or ""]
+    if meta.get("range"):
+        low, high, low_open = meta["range"]
+        parts.append(f"allowed {'(' if low_open else '['}{low:g}, {high:g}]")
+    if meta.get("choices"):
+        parts.append("one of " + ", ".join(meta["choices"]))
+    return "; ".join(p for p in parts if p)
+
+
+def to_toml(record, prefix: str = "", skip: tuple[str, ...] = ()) -> str:
+    """A record as TOML that ``build`` reads back into an equal record, each key preceded by
+    its doc line and what is allowed (``skip``: top-level fields left out)."""
+    scalars, tables = [], []
+    for f in dataclasses.fields(record):
+        if f.name in skip or not f.metadata:
+            continue
+        value = getattr(record, f.name)
+        comment = f"# {_doc_comment(f.metadata)}"
+        if dataclasses.is_dataclass(value):
+            tables.append(f"{comment}\n[{prefix}{f.name}]\n"
+                          + to_toml(value, f"{prefix}{f.name}."))
+        elif f.metadata.get("items") not in (None, str, "pairs") and value:
+            items = [f"{comment if i == 0 else ''}\n[[{prefix}{f.name}]]\n".lstrip("\n")
+                     + to_toml(v, f"{prefix}{f.name}.") for i, v in enumerate(value)]
+            tables.append("\n".join(items))
+        else:
+            scalars.append(f"{comment}\n{f.name} = {toml_value(value)}\n")
+    return "".join(scalars) + ("\n" if scalars and tables else "") + "\n".join(tables)

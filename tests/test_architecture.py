@@ -155,15 +155,22 @@ def test_declared_dependencies_match_the_imports():
     """Every third-party package the code imports is declared in pyproject.toml, and every
     declared runtime dependency is imported somewhere (or is a documented runtime helper)."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    declared = {d.split(";")[0].split("[")[0].split("<")[0].split(">")[0].split("=")[0]
-                .split("!")[0].strip().lower() for d in project["dependencies"]}
+    def names(requirements):
+        return {d.split(";")[0].split("[")[0].split("<")[0].split(">")[0].split("=")[0]
+                .split("!")[0].strip().lower() for d in requirements}
+
+    declared = names(project["dependencies"])
+    # An optional extra's package may be imported where the code names the extra when it is
+    # missing (pandas: mjslip.data.to_pandas).
+    optional = names(project["optional-dependencies"]["pandas"])
     used = set()
     for name in MODULES:
         for module in imports_of(name):
             top = module.split(".")[0]
             if top != "mjslip" and top not in STDLIB:
                 used.add(DISTRIBUTIONS.get(top, top).lower())
-    assert used - declared == set(), f"imported but not declared: {sorted(used - declared)}"
+    assert used - declared - optional == set(), \
+        f"imported but not declared: {sorted(used - declared - optional)}"
     # imageio-ffmpeg is imageio's mp4 backend (found by imageio at run time, not imported).
     runtime_only = {"imageio-ffmpeg"}
     if not any(name.startswith("mjslip.estimators.") and "torch" in imports_of(name)

@@ -69,6 +69,7 @@ import os
 
 from mjslip import controllers
 from mjslip.env.reward import RewardConfig
+from mjslip.schema import toml_value
 from mjslip.protocols import scenario as scenario_mod
 from mjslip.protocols.scenario import Scenario
 from mjslip.runs.plan import RunPlan, make_plan
@@ -100,21 +101,14 @@ def load(scenario: str | Scenario, speed_kmh: float | None = None, mu: float | N
     dots, e.g. ``duration_s=2.0``, ``road__mu=0.6``, ``sim__noise="none"``;
     they are applied as ``--set`` items after ``sets``.
     """
-    items = list(sets) + [f"{k.replace('__', '.')}={_toml(v)}" for k, v in overrides.items()]
+    items = list(sets) + [f"{k.replace('__', '.')}={toml_value(v)}"
+                          for k, v in overrides.items()]
     if isinstance(scenario, Scenario):
         if speed_kmh is not None or mu is not None or items or vehicle is not None:
             scenario = scenario_mod.load(scenario.source, speed_kmh, mu, items, vehicle)
     else:
         scenario = scenario_mod.load(scenario, speed_kmh, mu, items, vehicle)
     return build(make_plan(scenario, seed, controller, estimator), reward)
-
-
-def _toml(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace('"', '\\"') + '"'
-    return repr(value)
 
 
 def controller_policy(env, controller: str | None = None, seed: int | None = None):

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from mjslip.errors import UserError
+from mjslip.errors import UserError, did_you_mean
 from mjslip.protocols import courses
 from mjslip.protocols.path import Path, Segment
 from mjslip.protocols.steer import Steer
@@ -347,8 +347,9 @@ def load(name_or_path: str, speed_kmh: float | None = None, mu: float | None = N
     if not (path.suffix == ".toml" and path.exists()):
         known = registered()
         if name_or_path not in known:
-            raise UserError(f"scenario {name_or_path!r}: no such scenario or TOML file; "
-                            f"registered: {', '.join(known)}")
+            raise UserError(f"scenario {name_or_path!r}: no such scenario or TOML file"
+                            f"{did_you_mean(name_or_path, known)}; registered: "
+                            f"{', '.join(known)}")
         path = known[name_or_path]
     try:
         table = tomllib.loads(path.read_text())

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from mjslip.constants import GRAVITY_MPS2, WHEELS
-from mjslip.errors import UserError
+from mjslip.errors import UserError, did_you_mean
 from mjslip.resources import car_xml
 from mjslip.schema import check_range
 from mjslip.vehicle import tyres
@@ -454,7 +454,9 @@ def check_car_overrides(values, where: str = "", prefix: str = "car.",
     out = {}
     for key, number in values.items():
         if key not in allowed:
-            raise UserError(f"{at}unknown car parameter '{prefix}{key}'; allowed: "
+            raise UserError(f"{at}unknown car parameter '{prefix}{key}'"
+                            f"{did_you_mean(prefix + key, [prefix + k for k in allowed])}; "
+                            "allowed: "
                             + ", ".join(f"{prefix}{k}" for k in sorted(allowed)))
         if isinstance(number, bool) or not isinstance(number, (int, float)):
             raise UserError(f"{at}{prefix}{key}={number!r} must be a number")
