@@ -378,7 +378,8 @@ def cmd_experiment(args) -> int:
         if seeds is not None:
             raise UserError("experiment slip-control: --seeds is not an option (the grid's "
                             "seeds are 0, 1, 2; --quick 0)")
-        tables = experiment.run_experiment(args.out, args.quick, args.vehicle, args.workers)
+        tables = experiment.run_experiment(args.out, args.quick, args.vehicle, args.workers,
+                                           args.engine, args.address)
         if args.json:
             _print_json(tables["goals"])
         else:
@@ -387,7 +388,7 @@ def cmd_experiment(args) -> int:
             print(f"report: {Path(args.out) / 'report.md'}")
         return 0
     tables = sideslip.run(args.out, quick=args.quick, vehicle=args.vehicle, seeds=seeds,
-                          workers=args.workers)
+                          workers=args.workers, engine=args.engine, address=args.address)
     if args.json:
         _print_json(tables["goals"])
     else:
@@ -620,6 +621,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="reduced grid, one seed (< 3 min)")
     p.add_argument("--seeds", metavar="N,...", help="seeds (default 0,1,2; --quick 0)")
     p.add_argument("--workers", type=int, default=2, help="sweep processes (default 2)")
+    sweep_command.add_engine_args(p)
     _vehicle_arg(p)
     p.add_argument("--json", action="store_true", help="print the goals as JSON")
     p.set_defaults(func=cmd_experiment)

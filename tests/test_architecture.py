@@ -161,8 +161,9 @@ def test_declared_dependencies_match_the_imports():
 
     declared = names(project["dependencies"])
     # An optional extra's package may be imported where the code names the extra when it is
-    # missing (pandas: mjslip.data.to_pandas).
-    optional = names(project["optional-dependencies"]["pandas"])
+    # missing (pandas: mjslip.data.to_pandas; ray: the sweep's Ray engine).
+    optional = names(project["optional-dependencies"]["pandas"]
+                     + project["optional-dependencies"]["ray"])
     used = set()
     for name in MODULES:
         for module in imports_of(name):

@@ -169,6 +169,9 @@ def run(repeats: int = 5, sweep_workers: int | None = 2, progress=None) -> dict:
     if sweep_workers:
         say(f"bench: sweep throughput ({sweep_workers} workers)")
         report.update(sweep_throughput(sweep_workers))
+        say(f"bench: Ray engine against the local engine ({sweep_workers} workers)")
+        from mjslip.lab import bench_ray
+        report.update(bench_ray.overhead(sweep_workers))
     from mjslip.lab import bench_learning
     say("bench: Levenberg-Marquardt training")
     report.update(bench_learning.lm_train())

@@ -37,9 +37,9 @@ def payload_sha256(table: pa.Table) -> str:
     return digest.hexdigest()
 
 
-def write_parquet(path: Path, columns: dict[str, np.ndarray], metadata: dict) -> None:
-    """A log table; ``metadata`` (JSON-able) is stored with the schema version and the
-    payload checksum added."""
+def write_parquet(path, columns: dict[str, np.ndarray], metadata: dict) -> None:
+    """A log table into ``path`` (a file path or a pyarrow output stream); ``metadata``
+    (JSON-able) is stored with the schema version and the payload checksum added."""
     table = pa.table({k: pa.array(np.asarray(v)) for k, v in columns.items()})
     meta = {"schema": LOG_SCHEMA, **metadata, "payload_sha256": payload_sha256(table)}
     table = table.replace_schema_metadata({"mjslip": json.dumps(meta, default=jsonable)})

@@ -34,8 +34,10 @@ LANE_FIGURE_SPEEDS = (80, 100)
 
 
 def run(out: str | Path, quick: bool = False, vehicle: str | None = None,
-        seeds: list[int] | None = None, workers: int = 2) -> dict:
-    """Run the protocol into ``out``; returns the tables (also written as tables.json)."""
+        seeds: list[int] | None = None, workers: int = 2, engine: str = "local",
+        address: str | None = None) -> dict:
+    """Run the protocol into ``out``; returns the tables (also written as tables.json).
+    ``engine``/``address``: the sweeps' engine (``mjslip sweep --engine``)."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
@@ -45,7 +47,8 @@ def run(out: str | Path, quick: bool = False, vehicle: str | None = None,
     started = time.perf_counter()
     per_seed, first = {}, None
     for seed in grid.seeds:
-        train, test = protocol.run_sweeps(out / "sweeps", grid, seed, vehicle, workers)
+        train, test = protocol.run_sweeps(out / "sweeps", grid, seed, vehicle, workers, engine,
+                                          address)
         if not train.episodes:
             raise UserError(f"seed {seed}: every training episode lost control or failed")
         trained = protocol.train_all(train, grid, seed, vehicle)

@@ -30,6 +30,7 @@ from mjslip.constants import GRAVITY_MPS2
 from mjslip.estimators.learning.episodes import Episode
 from mjslip.lab.datasets import SweepData, from_sweep
 from mjslip.runs.sweep.executor import sweep
+from mjslip.runs.sweep import ray_engine
 from mjslip.runs.sweep.grid import grid_points
 from mjslip.vehicle import vehicles
 from mjslip.vehicle.world import preset_params
@@ -86,8 +87,10 @@ def manoeuvre(ep: Episode) -> Episode:
     return dataclasses.replace(ep, columns={k: v[keep] for k, v in ep.columns.items()})
 
 
-def run_sweeps(out: Path, grid: Grid, seed: int, vehicle: str | None, workers: int):
-    """The training and test sweeps of one seed (resumed when already there)."""
+def run_sweeps(out: Path, grid: Grid, seed: int, vehicle: str | None, workers: int,
+               engine: str = "local", address: str | None = None):
+    """The training and test sweeps of one seed (resumed when already there), on the sweep
+    engine named (``mjslip sweep --engine``)."""
     sets = [f"vehicle={vehicle}"] if vehicle else []
     jobs = [
         ("train", list(MANOEUVRES), grid.train_speeds, grid.train_mus),
@@ -96,15 +99,16 @@ def run_sweeps(out: Path, grid: Grid, seed: int, vehicle: str | None, workers: i
         ("test", ["turns-90"], grid.turns_speeds, grid.test_mus),
         ("test", ["double-lane-change"], grid.dlc_speeds, grid.test_mus),
     ]
-    for kind, scenarios, speeds, mus in jobs:
-        points = grid_points(scenarios, list(speeds) if speeds else None, list(mus), [seed],
-                             sets, "driver", None)
-        t0 = time.perf_counter()
-        summary = sweep(out / f"{kind}-s{seed}", points, workers=workers, progress=True,
-                        echo=False)
-        say(f"seed {seed}: {kind} sweep {', '.join(scenarios)}: {summary['ok']} ok "
-            f"({summary['lost_control']} lost control), {summary['errors']} errors, "
-            f"{summary['skipped']} already done, {time.perf_counter() - t0:.0f} s")
+    with ray_engine.session(engine, workers, address):  # one Ray start for the five sweeps
+        for kind, scenarios, speeds, mus in jobs:
+            points = grid_points(scenarios, list(speeds) if speeds else None, list(mus),
+                                 [seed], sets, "driver", None)
+            t0 = time.perf_counter()
+            summary = sweep(out / f"{kind}-s{seed}", points, workers=workers, progress=True,
+                            echo=False, engine=engine, address=address)
+            say(f"seed {seed}: {kind} sweep {', '.join(scenarios)}: {summary['ok']} ok "
+                f"({summary['lost_control']} lost control), {summary['errors']} errors, "
+                f"{summary['skipped']} already done, {time.perf_counter() - t0:.0f} s")
     return from_sweep(out / f"train-s{seed}"), from_sweep(out / f"test-s{seed}")
 
 

@@ -216,7 +216,10 @@ def goals(table: list[dict], ident: dict) -> list[dict]:
 
 
 def run_experiment(out, quick: bool = False, vehicle: str | None = None,
-                   workers: int = 2) -> dict:
+                   workers: int = 2, engine: str = "local", address: str | None = None) -> dict:
+    """The experiment into ``out`` (see the module doc); ``engine``/``address``: the
+    identification sweep's engine (``mjslip sweep --engine``); the closed-loop runs are
+    local."""
     from mjslip.lab.slip_control import report
     grid = QUICK if quick else FULL
     vehicle = vehicle or "seed000"
@@ -229,7 +232,7 @@ def run_experiment(out, quick: bool = False, vehicle: str | None = None,
                          list(grid.ident_seeds), sets, "random-hold", None)
     t0 = time.perf_counter()
     summary = sweep(out / "sweeps" / "identify", points, workers=workers, progress=True,
-                    echo=False)
+                    echo=False, engine=engine, address=address)
     say(f"identification sweep: {summary['ok']} ok ({summary['lost_control']} lost control), "
         f"{time.perf_counter() - t0:.0f} s")
     models = out / "models"

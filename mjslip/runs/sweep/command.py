@@ -48,7 +48,8 @@ def cmd_sweep(args) -> int:
                          _names("--vehicles", args.vehicles), _names("--noise", args.noise))
     try:
         summary = sweep(args.out, points, workers=args.workers, progress=not args.quiet,
-                        echo=not args.quiet, repair=args.repair)
+                        echo=not args.quiet, repair=args.repair, engine=args.engine,
+                        address=args.address)
     except KeyboardInterrupt:
         print(f"mjslip sweep: interrupted; the finished episodes are kept in "
               f"{Path(args.out) / 'manifest.json'}: rerun the same command to resume",
@@ -66,6 +67,16 @@ def cmd_sweep(args) -> int:
     if not summary["interrupted"]:
         return 0
     return EXIT_TERMINATED if summary["signal"] == "SIGTERM" else EXIT_INTERRUPTED
+
+
+def add_engine_args(p) -> None:
+    """--engine and --address, for sweep and the experiments' sweeps."""
+    p.add_argument("--engine", choices=("local", "ray"), default="local",
+                   help="local: this machine's processes (default); ray: Ray tasks (the "
+                        "optional extra mjslip[ray]), same files and manifest")
+    p.add_argument("--address", metavar="ADDR",
+                   help="--engine ray: a running Ray cluster's address (default: a local "
+                        "instance on --workers cores, bound to loopback only)")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -101,6 +112,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--estimators", "--estimator", dest="estimators", metavar="NAME,...",
                    help="registered estimators run online, an axis of the grid "
                         "(`mjslip estimators`; 'none' for no estimator; default none)")
+    add_engine_args(p)
     p.add_argument("--repair", action="store_true",
                    help="first rebuild DIR/manifest.json from the episode files (a missing, "
                         "truncated or damaged manifest); nothing intact is lost")

@@ -5,6 +5,7 @@ See ``mjslip.runs.sweep`` for the behaviour (resume, errors, Ctrl-C, lock).
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import os
 import sys
@@ -17,19 +18,20 @@ from mjslip import atomic
 from mjslip.runs import logs, run
 from mjslip.runs.plan import make_plan
 from mjslip.runs.sweep.grid import EPISODES_DIR, GridPoint
-from mjslip.runs.sweep.manifest import MANIFEST, Manifest, entry, is_done, sha256_file
+from mjslip.runs.sweep.manifest import MANIFEST, Manifest, entry, is_done
 
 LOCK_FILE = ".lock"
 
 
-def run_episode(job: dict) -> dict:
-    """Simulate one grid point (``GridPoint.job``) and write its file; returns the manifest
-    fields it sets.
+def simulate_episode(job: dict) -> tuple[dict, bytes | None]:
+    """Simulate one grid point (``GridPoint.job``): the manifest fields it sets and its
+    Parquet file's bytes (None when the episode failed).
 
-    The episode table lives only inside this call: it is written atomically
-    to its file before the call returns. The file's metadata carries the
-    episode's manifest entry (without the file's own checksum) and its data's
-    checksum, so a lost manifest can be rebuilt from the files (``repair``).
+    The file's metadata carries the episode's manifest entry (without the
+    file's own checksum and the wall time, so the bytes are the same on every
+    repeat) and its data's checksum, so a lost manifest can be rebuilt from
+    the files (``repair``). Any engine writes these bytes as they are: local
+    and Ray sweeps give byte-identical files.
     """
     start = time.perf_counter()
     point = GridPoint.from_job(job)
@@ -42,9 +44,7 @@ def run_episode(job: dict) -> dict:
     except (SimulationDiverged, UserError) as exc:
         return {"status": "error", "error": str(exc), "error_type": type(exc).__name__,
                 "metrics": None, "sha256": None, "ticks": None, "sim_time_s": None,
-                "wall_time_s": time.perf_counter() - start}
-    # The stored entry leaves out the wall time as well as the checksum: the file stays
-    # byte-identical across repeats.
+                "wall_time_s": time.perf_counter() - start}, None
     result = {"status": "ok", "error": None, "error_type": None, "metrics": info["metrics"],
               "sha256": None, "ticks": info["ticks"], "sim_time_s": info["sim_time_s"],
               "wall_time_s": None}
@@ -52,12 +52,27 @@ def run_episode(job: dict) -> dict:
                 "seed": point.seed, "speed_kmh": sc.speed_kmh, "mu": sc.road.mu,
                 "sets": list(point.sets), "controller": info["controller"],
                 "estimator": info["estimator"], "parameters": sc.as_dict()}
+    import pyarrow as pa
+    sink = pa.BufferOutputStream()
+    logs.write_parquet(sink, episode.as_dict(), {**metadata, "entry": entry(point, result)})
+    payload = sink.getvalue().to_pybytes()
+    result["sha256"] = hashlib.sha256(payload).hexdigest()
+    result["wall_time_s"] = time.perf_counter() - start
+    return result, payload
 
-    def fill(tmp: Path) -> None:
-        logs.write_parquet(tmp, episode.as_dict(), {**metadata, "entry": entry(point, result)})
-        result["sha256"] = sha256_file(tmp)
 
-    atomic.write(job["path"], fill)
+def write_episode_file(path: str | Path, payload: bytes) -> None:
+    """An episode's bytes into its file, atomically (``mjslip.atomic``)."""
+    atomic.write(path, lambda tmp: tmp.write_bytes(payload))
+
+
+def run_episode(job: dict) -> dict:
+    """Simulate one grid point and write its file (the local engine's unit of work); returns
+    the manifest fields it sets. The episode lives only inside this call."""
+    start = time.perf_counter()
+    result, payload = simulate_episode(job)
+    if payload is not None:
+        write_episode_file(job["path"], payload)
     result["wall_time_s"] = time.perf_counter() - start
     return result
 
@@ -309,7 +324,8 @@ def _run_parallel(todo: list[GridPoint], out_dir: Path, workers: int, record,
 
 def _worker_died(point: GridPoint) -> dict:
     return {"status": "error", "error": f"{point.id}: the worker process died twice running "
-                                        "it (killed, out of memory or a crash in native code)",
+                                        "it (killed, out of memory, a crash in native code or "
+                                        "a lost node)",
             "error_type": "WorkerDied", "metrics": None, "sha256": None, "ticks": None,
             "sim_time_s": None, "wall_time_s": None}
 
@@ -333,23 +349,36 @@ def repair_only(out_dir: str | Path) -> dict:
     return report
 
 
+ENGINES = ("local", "ray")
+
+
 def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
-          progress: bool = True, echo: bool = True, repair: bool = False) -> dict:
+          progress: bool = True, echo: bool = True, repair: bool = False,
+          engine: str = "local", address: str | None = None) -> dict:
     """Run the grid points not already done in ``out_dir``; returns the summary.
 
     ``progress``: a tqdm bar on stderr if it is a terminal, else one line per episode;
     ``echo``: one stderr line per episode error or rerun file;
     ``repair``: first rebuild the manifest from the episode files
-    (``mjslip.runs.sweep.repair``; its report is the summary's ``repair``).
+    (``mjslip.runs.sweep.repair``; its report is the summary's ``repair``);
+    ``engine``: "local" (this machine's processes) or "ray" (``ray_engine``; ``address``
+    a Ray cluster's, default a local loopback-only instance on ``workers`` cores).
     """
     out_dir = Path(out_dir)
     if workers < 1:
         raise UserError(f"--workers {workers}: allowed: 1 or more")
+    if engine not in ENGINES:
+        raise UserError(f"--engine {engine!r}: allowed: {', '.join(ENGINES)}")
+    if address is not None and engine != "ray":
+        raise UserError("--address: only with --engine ray")
+    if engine == "ray":
+        from mjslip.runs.sweep import ray_engine
+        ray_engine.import_ray()  # a missing extra fails before anything is written
     _prepare_out_dir(out_dir, repair)
     lock = _Lock(out_dir)
     started = time.perf_counter()
     stop, counts = [False], {"ran": 0, "errors": 0}
-    repaired = None
+    repaired, engine_info = None, {}
     try:
         _remove_stale_temporaries(out_dir)
         if repair:
@@ -383,7 +412,10 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
 
         restore = _on_ctrl_c(stop)
         try:
-            if workers > 1 and len(todo) > 1:
+            if engine == "ray" and todo:
+                engine_info = ray_engine.run(todo, out_dir, workers, record, stop, address,
+                                             _worker_died)
+            elif workers > 1 and len(todo) > 1:
                 _run_parallel(todo, out_dir, min(workers, len(todo)), record, stop,
                               lock.fileno())
             else:
@@ -411,6 +443,8 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
         "wall_time_s": time.perf_counter() - started,
         "failed": [{"id": e["id"], "error": e["error"]} for e in grid if e["status"] != "ok"],
         "repair": repaired,
+        "engine": engine,
+        "engine_startup_s": engine_info.get("startup_s"),
     }
 
 
