@@ -97,8 +97,8 @@ def write_run(out_dir: Path, plan: RunPlan, episode: Episode, info: dict,
         logs.write_parquet(tmp / "log.parquet", log, {"scenario": plan.name, "seed": plan.seed})
         logs.write_json(tmp / "summary.json", info)
         if with_plots:
-            plots.plot_run(log, tmp, plots.title(plan))
-            plots.plot_track(log, plan, tmp, plots.title(plan))
+            plots.plot_run(log, plan, tmp)
+            plots.plot_track(log, plan, tmp)
         if extra is not None:
             extra(tmp)
 
