@@ -1,14 +1,17 @@
 """``mjslip sweep``: a grid of episodes, one Parquet file each, and a manifest.
 
-Modules: ``grid`` (the grid points), ``manifest`` (the manifest file and its
-schema), ``repair`` (rebuilding a manifest from the episode files),
-``executor`` (running episodes, serially or in worker processes),
-``command`` (the command line).
+Modules: ``grid`` (the grid points), ``episode`` (one episode and its
+file's bytes), ``manifest`` (the manifest file and its schema), ``repair``
+(rebuilding a manifest from the episode files), ``executor`` (running
+episodes, serially or in worker processes), ``ray_engine`` (as Ray tasks:
+``--engine ray``), ``table`` (the results table), ``command`` (the command
+line).
 
     mjslip sweep SCENARIO... --speeds 60,80,100 --mu 0.6,0.8,1.0 [--seeds 0,1]
                  [--vehicles A,B] [--noise default,none] [--controllers A,B]
                  [--estimators A,none] [--set KEY=VALUE ...]
-                 --out DIR [--workers N] [--repair] [--quiet] [--json]
+                 --out DIR [--workers N] [--engine local|ray [--address ADDR]]
+                 [--repair] [--quiet] [--json]
     mjslip sweep --repair --out DIR
 
 The grid is every scenario x vehicle x noise x speed x mu x controller x

@@ -5,7 +5,7 @@ the local engine (``executor``); only who simulates differs:
 
 - the episodes go out in small batches, one Ray task each (``batch_size``);
   a task simulates its episodes and returns each one's manifest fields and
-  file bytes (``executor.simulate_episode``); the driver (this process) writes
+  file bytes (``episode.simulate_episode``); the driver (this process) writes
   every file and the manifest, so the Ray workers need no shared file system
   and the files are byte for byte the local engine's;
 - a worker lost mid-task (killed process, lost node) is Ray's to retry: each
@@ -99,7 +99,7 @@ def batch_size(episodes: int, slots: int) -> int:
 
 
 def _run_batch(jobs: list[dict]) -> list[tuple[str, dict, bytes | None]]:
-    from mjslip.runs.sweep.executor import simulate_episode
+    from mjslip.runs.sweep.episode import simulate_episode
     return [(job["point"]["scenario"], *simulate_episode(job)) for job in jobs]
 
 
@@ -108,7 +108,7 @@ def run(todo: list, out_dir: Path, workers: int, record, stop: list, address: st
     """Run ``todo`` (grid points) as Ray tasks; ``record(point, result)`` each finished
     episode (after its file is written), ``died(point)`` the result of one whose task died
     twice. Returns ``{"startup_s": ...}``."""
-    from mjslip.runs.sweep.executor import write_episode_file
+    from mjslip.runs.sweep.episode import write_episode_file
     ray, started_here, startup_s = start(workers, address)
     try:
         slots = max(1, int(ray.cluster_resources().get("CPU", workers)))

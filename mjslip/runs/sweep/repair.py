@@ -3,7 +3,7 @@
 A manifest can be lost (a sweep killed before its first write, a file
 deleted or truncated by hand) or damaged (entries edited, duplicated). The
 episode files are the ground truth: each carries its own manifest entry and
-the checksum of its data in its Parquet metadata (``executor.run_episode``).
+the checksum of its data in its Parquet metadata (``episode.simulate_episode``).
 
 The rebuilt manifest keeps, for every episode id:
 
