@@ -168,7 +168,9 @@ def cmd_render(args) -> int:
     finally:
         tmp.unlink(missing_ok=True)
     print(f"wrote {out}: {rec.frames} frames at {rec.fps:g} fps, {args.width}x{args.height} "
-          f"{args.camera} camera + beta panel ({episode.sim_time_s:.1f} s simulated)")
+          f"{args.camera} camera with HUD + beta strip ({episode.sim_time_s:.1f} s simulated in "
+          f"{episode.wall_time_s:.1f} s, rendered at "
+          f"{rec.frames / max(rec.render_wall_s, 1e-9):.1f} frames/s)")
     return 0
 
 
@@ -177,14 +179,13 @@ def cmd_view(args) -> int:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UserError("view: no display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
                         "use `mjslip render SCENARIO --out FILE.mp4` for a headless video")
-    from mjslip import env as env_mod
+    from mjslip import render
     from mjslip.runs.plan import make_plan
-    plan = make_plan(_scenario(args), args.seed, args.controller, args.estimator)
-    environment = env_mod.build(plan)
-    from dm_control import viewer  # after env.build has chosen the GL backend
-    policy = env_mod.controller_policy(environment)
+    sc = _scenario(args)
+    plan = make_plan(sc, args.seed, args.controller, args.estimator,
+                     world_edit=render.visual_edit(sc, 1024, 768))
     try:
-        viewer.launch(environment, policy=policy)
+        render.view(plan, 1024, 768)  # the video's scene, on a camera tracking the car
     except RuntimeError as exc:
         if "window" not in str(exc).lower():
             raise

@@ -28,6 +28,12 @@ car, and two worker processes keep both cores busy (measured in the
 README).
 
 lm_train_s, estimator_step_us and controller_step_us: ``bench_learning``.
+
+video_fps: frames per wall second of rendering (``VideoRecorder.render_wall_s``: the
+scene, the HUD, the beta strip and the encoding; not the simulation) of a
+``VIDEO_DURATION_S`` video of ``VIDEO_SCENARIO`` on the course-wide camera at 640x480
+(``mjslip render ... --camera top``), measured in a child process so that it can choose
+its GL backend (EGL without a display) before mujoco is imported.
 """
 
 from __future__ import annotations
@@ -52,6 +58,7 @@ from mjslip.vehicle.car import CarPhysics
 
 SCENARIO = "straight"
 DURATION_S = 20.0
+VIDEO_SCENARIO, VIDEO_DURATION_S = "slalom-18m", 2.0
 
 
 def _closed_loop_once(plan, out_dir: Path) -> tuple[int, float, float]:
@@ -178,4 +185,34 @@ def run(repeats: int = 5, sweep_workers: int | None = 2, progress=None) -> dict:
     say("bench: estimator and controller steps")
     report.update(bench_learning.estimator_steps())
     report.update(bench_learning.controller_step())
+    report["video_fps"] = video_fps()["video_fps"]
     return report
+
+
+def _video_fps_here(width: int, height: int, duration_s: float, out: str) -> dict:
+    from mjslip import render
+    sc = scenario_mod.load(VIDEO_SCENARIO, sets=[f"duration_s={duration_s:g}"])
+    _, _, rec = render.simulate(sc, 0, controllers.DEFAULT, None, Path(out), camera="top",
+                                width=width, height=height, progress=False)
+    return {"video_fps": round(rec.frames / rec.render_wall_s, 2), "video_frames": rec.frames,
+            "video_render_s": round(rec.render_wall_s, 3)}
+
+
+def video_fps(width: int = 640, height: int = 480, duration_s: float = VIDEO_DURATION_S) -> dict:
+    """Render the benchmark video in a child process (see the module doc); returns
+    ``video_fps`` (and the frame count and rendering time it comes from)."""
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ)
+    if not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
+        env.setdefault("MUJOCO_GL", "egl")
+    with tempfile.TemporaryDirectory(prefix="mjslip-bench-video-") as tmp:
+        code = ("import json, sys; from mjslip.lab import bench; print(json.dumps("
+                f"bench._video_fps_here({width}, {height}, {duration_s!r}, sys.argv[1])))")
+        proc = subprocess.run([sys.executable, "-c", code, str(Path(tmp) / "bench.mp4")],
+                              capture_output=True, text=True, env=env)
+    if proc.returncode != 0:
+        raise UserError("bench: the video benchmark failed: "
+                        + (proc.stderr.strip().splitlines() or ["no output"])[-1])
+    return json.loads(proc.stdout.strip().splitlines()[-1])
