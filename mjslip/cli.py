@@ -112,12 +112,7 @@ def cmd_run(args) -> int:
             print(f"course: {'passed' if m['passed'] else 'FAILED'}, {m['cones_hit']:.0f} cones hit,"
                   f" tracking error {m.get('tracking_error_m', float('nan')):.3f} m, cone margin "
                   f"{m['cone_margin_m']:+.3f} m; path {course['verdict']}")
-        written = ["log.parquet", "summary.json"]
-        if not args.no_plots:
-            written += ["overview.png", "wheels.png", "track.png"]
-        if args.video:
-            written.append("video.mp4")
-        print(f"wrote {out_dir}/" + ", ".join(written))
+        print(f"wrote {out_dir}/" + ", ".join(sorted(p.name for p in Path(out_dir).iterdir())))
     return 0
 
 
@@ -150,10 +145,29 @@ def _run_with_video(args, sc) -> tuple[Path, dict]:
     return out_dir, info
 
 
+def _played_back(args) -> bool:
+    """A run directory instead of a scenario: play the saved run (``mjslip.replay``); the
+    options that define a new run do not apply to it."""
+    from mjslip import replay
+    if not replay.is_run_dir(args.scenario):
+        return False
+    from mjslip import controllers
+    given = [flag for flag, value in (
+        ("--speed", args.speed), ("--mu", args.mu), ("--set", args.set),
+        ("--controller", args.controller != controllers.DEFAULT),
+        ("--estimator", args.estimator), ("--vehicle", getattr(args, "vehicle", None)),
+        ("--seed", args.seed)) if value]
+    if given:
+        raise UserError(f"{args.scenario} is a saved run, played back as it was: "
+                        f"{', '.join(given)} do not apply")
+    return True
+
+
 def cmd_render(args) -> int:
     _headless_gl()
-    from mjslip import render
-    sc = _scenario(args)
+    from mjslip import render, replay
+    playback = _played_back(args)
+    sc = None if playback else _scenario(args)
     out = Path(args.out)
     if out.suffix.lower() != ".mp4":
         raise UserError(f"--out {args.out}: expected a .mp4 file")
@@ -162,6 +176,14 @@ def cmd_render(args) -> int:
     _make_parent(out, "--out")
     tmp = out.with_name(f".{out.name}.tmp.mp4")
     try:
+        if playback:
+            rec = replay.render_video(args.scenario, tmp, args.camera, args.fps, args.width,
+                                      args.height)
+            tmp.replace(out)
+            print(f"wrote {out}: {rec.frames} frames at {rec.fps:g} fps, {args.width}x"
+                  f"{args.height} {args.camera} camera, played back from {args.scenario} "
+                  f"(rendered at {rec.frames / max(rec.render_wall_s, 1e-9):.1f} frames/s)")
+            return 0
         _, episode, rec = render.simulate(sc, args.seed, args.controller, args.estimator, tmp,
                                           args.camera, args.fps, args.width, args.height)
         tmp.replace(out)
@@ -179,12 +201,15 @@ def cmd_view(args) -> int:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UserError("view: no display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
                         "use `mjslip render SCENARIO --out FILE.mp4` for a headless video")
-    from mjslip import render
-    from mjslip.runs.plan import make_plan
-    sc = _scenario(args)
-    plan = make_plan(sc, args.seed, args.controller, args.estimator,
-                     world_edit=render.visual_edit(sc, 1024, 768))
+    from mjslip import render, replay
     try:
+        if _played_back(args):
+            replay.view(args.scenario, 1024, 768)
+            return 0
+        sc = _scenario(args)
+        from mjslip.runs.plan import make_plan
+        plan = make_plan(sc, args.seed, args.controller, args.estimator,
+                         world_edit=render.visual_edit(sc, 1024, 768))
         render.view(plan, 1024, 768)  # the video's scene, on a camera tracking the car
     except RuntimeError as exc:
         if "window" not in str(exc).lower():
@@ -512,7 +537,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("render", help="headless video of a scenario (MUJOCO_GL=egl)")
-    p.add_argument("scenario", help="registered name or path of a TOML file")
+    p.add_argument("scenario", help="registered name, path of a TOML file, or a run directory "
+                        "(`mjslip run --out DIR`: played back as it was)")
     p.add_argument("--out", required=True, help="the .mp4 file to write")
     p.add_argument("--speed", type=float, help="entry/target speed, km/h")
     p.add_argument("--mu", type=float, help="road friction coefficient")
@@ -526,7 +552,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("view", help="dm_control viewer with the controller as policy "
                                     "(needs a display)")
-    p.add_argument("scenario", help="registered name or path of a TOML file")
+    p.add_argument("scenario", help="registered name, path of a TOML file, or a run directory "
+                        "(`mjslip run --out DIR`: played back as it was)")
     _door_args(p)
     p.add_argument("--speed", type=float, help="entry/target speed, km/h")
     p.add_argument("--mu", type=float, help="road friction coefficient")

@@ -776,21 +776,35 @@ def view(plan: RunPlan, width: int = 1024, height: int = 768) -> None:
     its policy: it opens running, on a camera tracking the car from behind (drag to turn it,
     Esc for the free camera, [ and ] for the model's cameras), traffic drawn as in the video."""
     from mjslip import env as env_mod
-    tune_model(plan.world.model)
     environment = env_mod.build(plan)
-    from dm_control.viewer import application  # after env.build has chosen the GL backend
     policy = env_mod.controller_policy(environment)
     task = environment.task
+
+    def car_pose():
+        car = environment.physics.car
+        x, y, _ = car.position_m()
+        return float(x), float(y), car.yaw_rad()
+
+    launch_viewer(plan, environment, policy, car_pose, lambda: task.k * task.control_dt_s,
+                  width, height)
+
+
+def launch_viewer(plan: RunPlan, environment, policy, car_pose, time_s, width: int = 1024,
+                  height: int = 768) -> None:
+    """The viewer application on an environment of ``plan``'s world (a live run, or a
+    recording played back: ``mjslip.replay``); ``car_pose() -> (x, y, yaw)`` and
+    ``time_s()`` place the car's shadow and the traffic each frame."""
+    tune_model(plan.world.model)
+    from dm_control.viewer import application  # after the environment chose the GL backend
     model = plan.world.model
     chassis = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
     yaw_deg = math.degrees(plan.start_pose[2])
 
     def scene_callback(_model, _data, scene) -> None:
         scene = getattr(scene, "ptr", scene)
-        car = environment.physics.car
-        x, y, _ = car.position_m()
-        add_car_shadow(scene, float(x), float(y), car.yaw_rad())
-        add_traffic(scene, plan, task.k * task.control_dt_s)
+        x, y, yaw = car_pose()
+        add_car_shadow(scene, x, y, yaw)
+        add_traffic(scene, plan, time_s())
 
     class App(application.Application):
         def __init__(self):

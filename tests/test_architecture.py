@@ -30,7 +30,7 @@ LAYERS = [
     ("protocols", ["mjslip.protocols"]),
     ("doors", ["mjslip.controllers", "mjslip.estimators"]),
     ("runs", ["mjslip.runs"]),
-    ("faces", ["mjslip.lab", "mjslip.render", "mjslip.env", "mjslip.data"]),
+    ("faces", ["mjslip.lab", "mjslip.render", "mjslip.replay", "mjslip.env", "mjslip.data"]),
     ("command line", ["mjslip.cli"]),
 ]
 

@@ -286,7 +286,9 @@ def test_run_video_adds_video_and_leaves_the_run_unchanged(tmp_path):
                    "--width", str(WIDTH), "--height", str(HEIGHT), "--out", str(out), "--json")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["out_dir"] == str(out)
-    assert sorted(p.name for p in out.iterdir()) == ["log.parquet", "summary.json", "video.mp4"]
+    assert sorted(p.name for p in out.iterdir()) == ["log.parquet", "replay.npz",
+                                                     "scenario.toml", "summary.json",
+                                                     "video.mp4"]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp dirs left
     assert iio.imread(out / "video.mp4").shape[0] == 17  # every 3 ticks of 51
     # The real-time factor is the simulation's alone (rendering is far slower than it).

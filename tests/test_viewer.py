@@ -88,13 +88,13 @@ def _centre(mask: np.ndarray) -> np.ndarray:
     return mask[HEIGHT // 4: 3 * HEIGHT // 4, WIDTH // 4: 3 * WIDTH // 4]
 
 
-def test_view_opens_running_on_a_camera_tracking_the_car(display):
+def _watch(display: str, args: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Start ``mjslip view ARGS`` on the display; two screenshots 3 s apart, the first once
+    the car is at the centre."""
     env = {k: v for k, v in os.environ.items()
            if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "WAYLAND_DISPLAY")}
     env["DISPLAY"] = display
-    # The first traffic vehicle 25 m ahead, so that it is in view from the start.
-    viewer = subprocess.Popen([sys.executable, "-m", "mjslip.cli", "view", "s-road-traffic",
-                               "--set", "traffic.0.start_s_m=25"],
+    viewer = subprocess.Popen([sys.executable, "-m", "mjslip.cli", "view", *args],
                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + TIMEOUT_S
@@ -112,6 +112,10 @@ def test_view_opens_running_on_a_camera_tracking_the_car(display):
         assert viewer.poll() is None, viewer.communicate()[1].decode()[-2000:]
     finally:
         _stop(viewer)
+    return first, second
+
+
+def _assert_tracking_a_running_car_with_traffic(first: np.ndarray, second: np.ndarray):
     for shot in (first, second):
         car = _car_pixels(shot)
         assert _centre(car).sum() > 2000, "the car is not at the window's centre"
@@ -127,3 +131,19 @@ def test_view_opens_running_on_a_camera_tracking_the_car(display):
     # The traffic vehicle ahead: its red body.
     red = (second[..., 0] > 120) & (second[..., 1] < 90) & (second[..., 2] < 90)
     assert red.sum() > 200, "no traffic vehicle in view"
+
+
+def test_view_opens_running_on_a_camera_tracking_the_car(display):
+    # The first traffic vehicle 25 m ahead, so that it is in view from the start.
+    _assert_tracking_a_running_car_with_traffic(
+        *_watch(display, ["s-road-traffic", "--set", "traffic.0.start_s_m=25"]))
+
+
+def test_view_plays_back_a_saved_run(display, tmp_path):
+    run_dir = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "mjslip.cli", "run", "s-road-traffic",
+                           "--set", "traffic.0.start_s_m=25", "--set", "duration_s=20",
+                           "--no-plots", "--out", str(run_dir)], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    _assert_tracking_a_running_car_with_traffic(*_watch(display, [str(run_dir)]))

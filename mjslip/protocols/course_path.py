@@ -16,7 +16,10 @@ bound of the curvature y'' / (1 + y'^2)^1.5) and the lateral jerk v^3 y'''. Two 
    steering), a QP.
 
 Both are solved by Clarabel, a maintained interior-point solver for convex QPs (OSQP's ADMM
-did not converge on the first stage's LP in 20 000 iterations).
+did not converge on the first stage's LP in 20 000 iterations). Its reduced-accuracy status
+(AlmostSolved, met by the second stage on ISO 3888 at 50-60 km/h) is taken when the point
+meets every constraint to ``FEASIBLE_TOL``; otherwise the second stage falls back to the
+first stage's path.
 
 Constraints. The body is a rectangle of half length L and half width W, yawed by
 psi = chi - beta (chi = atan y' the path's heading, beta the sideslip). A cone at
@@ -54,6 +57,9 @@ from mjslip.constants import GRAVITY_MPS2
 from mjslip.protocols.path import STEP_M, Path
 from mjslip.vehicle.single_track import PlannedMotion, sideslip_along
 
+FEASIBLE_TOL = 1e-9
+"""Largest constraint violation (m, or its derivative units) of a reduced-accuracy solution
+that is still taken."""
 STATION_M = 0.5
 RUN_IN_M = 25.0
 RUN_OUT_M = 25.0
@@ -224,9 +230,18 @@ def _run(p, q, equal, below, below_rhs):
     b = np.concatenate([np.zeros(equal.shape[0]), below_rhs])
     cones = [clarabel.ZeroConeT(equal.shape[0]), clarabel.NonnegativeConeT(below.shape[0])]
     solution = clarabel.DefaultSolver(sparse.triu(p).tocsc(), q, a, b, cones, settings).solve()
-    if str(solution.status) != "Solved":
+    status = str(solution.status)
+    x = np.asarray(solution.x)
+    # "AlmostSolved" (reduced accuracy, met on ISO 3888 near the car's limit) is taken when
+    # the point meets every constraint: what the path needs is feasibility, not the last
+    # digit of the objective.
+    if status == "AlmostSolved" and np.isfinite(x).all() and (
+            np.abs(equal @ x).max(initial=0.0) <= FEASIBLE_TOL
+            and (below @ x - below_rhs).max(initial=0.0) <= FEASIBLE_TOL):
+        return x
+    if status != "Solved":
         return None
-    return np.asarray(solution.x)
+    return x
 
 
 def _as_path(x, y) -> Path:

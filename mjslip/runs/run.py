@@ -3,20 +3,25 @@
 ``simulate(plan)`` runs the plan's controller (and estimator, if any) from
 their registries in the tick loop; ``summary(plan, episode)`` is the
 run's ``summary.json``; ``write_run`` writes the run directory atomically
-(``log.parquet``, ``summary.json`` and the plots).
+(``log.parquet``, ``summary.json``, ``scenario.toml``: the resolved scenario,
+``replay.npz``: the poses for playback, and the plots).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import secrets
 import time
 from pathlib import Path
+
+import numpy as np
 
 from mjslip import controllers, estimators
 from mjslip import atomic
 from mjslip.runs import logs, metrics, plots
 from mjslip.runs.plan import RunPlan
+from mjslip.schema import to_toml
 from mjslip.sim.layout import LOG_SCHEMA
 from mjslip.sim.loop import Episode, Simulation
 from mjslip.vehicle.car import CarPhysics
@@ -96,6 +101,11 @@ def write_run(out_dir: Path, plan: RunPlan, episode: Episode, info: dict,
     def fill(tmp: Path) -> None:
         logs.write_parquet(tmp / "log.parquet", log, {"scenario": plan.name, "seed": plan.seed})
         logs.write_json(tmp / "summary.json", info)
+        (tmp / SCENARIO_FILE).write_text(
+            f"# {plan.name}, resolved as this run used it: `mjslip run` this file to repeat "
+            f"it (with --seed {plan.seed}).\n" + to_toml(plan.scenario, skip=("source",)))
+        if episode.poses is not None:
+            write_replay(tmp / REPLAY_FILE, plan, episode.poses)
         if with_plots:
             plots.plot_run(log, plan, tmp)
             plots.plot_track(log, plan, tmp)
@@ -103,6 +113,21 @@ def write_run(out_dir: Path, plan: RunPlan, episode: Episode, info: dict,
             extra(tmp)
 
     return atomic.write(out_dir, fill, directory=True, durable=False)
+
+
+SCENARIO_FILE = "scenario.toml"
+REPLAY_FILE = "replay.npz"
+"""What playback needs beside the log: ``qpos`` (ticks x nq, float64, compressed: the MuJoCo
+positions each row was logged at, exactly, so a played-back frame is the live one) and
+``meta`` (JSON text: controller, estimator, seed, nq)."""
+
+
+def write_replay(path: Path, plan: RunPlan, poses: np.ndarray) -> None:
+    meta = {"controller": plan.controller, "estimator": plan.estimator, "seed": plan.seed,
+            "nq": int(poses.shape[1])}
+    with open(path, "wb") as f:
+        np.savez_compressed(f, qpos=np.asarray(poses, np.float64),
+                            meta=np.array(json.dumps(meta)))
 
 
 def default_out_dir(plan: RunPlan) -> Path:

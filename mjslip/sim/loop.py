@@ -58,6 +58,9 @@ class Episode:
     columns: tuple[str, ...]
     table: np.ndarray  # (ticks, columns)
     wall_time_s: float
+    poses: np.ndarray | None = None
+    """(ticks, nq) MuJoCo positions at each row's instant, for playback (``Simulation.run``
+    records them; None elsewhere)."""
 
     def column(self, name: str) -> np.ndarray:
         return self.table[:, self.columns.index(name)]
@@ -314,6 +317,8 @@ class Simulation:
         truth_too = bool(getattr(controller, "oracle", False))
         outputs = tuple(estimator.outputs) if estimator is not None else ()
         no_estimates: dict[str, float] = {}
+        # The pose each row was logged at (what a video frame of row k shows), for playback.
+        poses = np.empty((ticks, car.model.nq))
         start = time.perf_counter()
         for k in range(ticks):
             readings = dict(zip(SENSOR_COLUMNS, observe(k).tolist()))
@@ -325,12 +330,15 @@ class Simulation:
             steer_cmd, torque_cmd = controller.act(k * control_dt, readings, estimates)
             steer_cmd, torque_cmd = finish(k, float(steer_cmd),
                                            np.asarray(torque_cmd, dtype=np.float64))
+            car.snapshot_qpos(poses[k])
             if on_tick is not None:
                 on_tick(k, car, table)
             if k == ticks - 1:
                 break
             advance(steer_cmd, torque_cmd)
-        return tick.episode(ticks, time.perf_counter() - start)
+        episode = tick.episode(ticks, time.perf_counter() - start)
+        episode.poses = poses
+        return episode
 
 
 def check(car: CarPhysics) -> None:

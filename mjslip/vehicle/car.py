@@ -210,6 +210,13 @@ class CarPhysics:
     def snapshot_time_s(self) -> float:
         return float(self.data.time - self.timestep_s)
 
+    def snapshot_qpos(self, out: np.ndarray) -> None:
+        """The positions at ``snapshot_time_s`` into ``out`` (what the log row and a video
+        frame show): MuJoCo has integrated qpos one step past them, and the implicit-fast
+        integrator's position update (qpos += qvel dt) is undone with the step's qvel."""
+        out[:] = self.data.qpos
+        mujoco.mj_integratePos(self.model, out, self.data.qvel, -self.timestep_s)
+
     def position_m(self) -> np.ndarray:
         return self._chassis_xpos
 

@@ -9,10 +9,12 @@ middle of each section; cones_hit recounted from the log and on synthetic
 logs; passed consistent; throttle released at the course.
 
 Grid and expected verdicts (the optimised course path, ``mjslip.protocols.course_path``;
-57/58 and 73 km/h are what ``mjslip limit`` finds): the default car passes at 50 and
-57 km/h and fails from 58 km/h (one cone: tracking error 0.106 m against the path's 0.05 m
-margin); at 60 km/h, issue 10's goal, the path with the body's sideslip asks 1.02 g (3 cones
-hit); at 80 km/h it spins. The bmw320i passes at 70 km/h (the goal) and up to 73 km/h.
+59/60 and 73 km/h are what ``mjslip limit`` finds): the default car passes at 50 and up to
+59 km/h and fails at 60 km/h, issue 10's goal (the smoothed path asks 0.91 g, the car
+tracks it to 0.158 m against the path's 0.05 m margin: one cone); at 80 km/h it spins. The
+bmw320i passes at 70 km/h (the goal) and up to 73 km/h. (Before the second stage's
+reduced-accuracy solutions were taken, the unsmoothed path asked 1.02 g at 60 km/h, 3
+cones, and the limit was 57 km/h.)
 The entry speed is the scenario's (no curvature speed limit: ay_max_g = 100).
 """
 
@@ -28,8 +30,8 @@ from support import grid, lane_sections
 
 NAME = "double-lane-change"
 EXPECT = {"80kmh-mu1": {"passed": False, "cones_hit": 12, "lost_control": True},
-          "60kmh-mu1": {"passed": False, "cones_hit": 3, "lost_control": False},
-          "58kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False},
+          "60kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False},
+          "59kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
           "57kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
           "50kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
           "70kmh-mu1-bmw320i": {"passed": True, "cones_hit": 0, "lost_control": False},

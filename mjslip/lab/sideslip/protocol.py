@@ -62,7 +62,7 @@ class Grid:
     tyre_stride: int
 
 
-# ISO 3888-2 at speeds the car can drive (``mjslip limit``: 51-57 km/h on mu 0.6-1.0): at
+# ISO 3888-2 at speeds the car can drive (``mjslip limit``: 55-59 km/h on mu 0.6-1.0): at
 # seed 001's 80-100 km/h its optimised path asks 1.5-2.3 g and the car spins in every cell,
 # which leaves nothing to score.
 FULL = Grid(train_speeds=(60, 70, 80, 90, 100, 110), train_mus=(0.6, 0.8, 1.0),
