@@ -2,8 +2,9 @@
 
 The grid (``GRID_*``: 12 episodes of the seed-001 manoeuvres) runs once with
 the local engine and once as Ray tasks on a local Ray instance with as many
-CPUs as the local engine's workers. Ray's start-up is timed on its own
-(``ray_startup_s``) and left out of its sweep's wall time, so
+CPUs as the local engine's workers. Ray's start-up (the instance, and its
+worker processes started and importing mjslip: ``ray_engine.warm_up``) is
+timed on its own (``ray_startup_s``) and left out of its sweep's wall time, so
 ``ray_overhead_ratio`` = Ray sweep wall time / local sweep wall time is the
 cost of scheduling, serialising and shipping the episodes back to the driver.
 Without Ray installed the figures are None and ``ray_note`` says why.
@@ -12,6 +13,7 @@ Without Ray installed the figures are None and ``ray_note`` says why.
 from __future__ import annotations
 
 import tempfile
+import time
 from pathlib import Path
 
 from mjslip.errors import UserError
@@ -33,6 +35,9 @@ def overhead(workers: int = 2) -> dict:
     with tempfile.TemporaryDirectory(prefix="mjslip-bench-ray-") as tmp:
         local = sweep(Path(tmp) / "local", points, workers=workers, progress=False, echo=False)
         ray, started, startup_s = ray_engine.start(workers, None)
+        began = time.perf_counter()
+        ray_engine.warm_up(ray, workers)
+        startup_s += time.perf_counter() - began
         try:
             remote = sweep(Path(tmp) / "ray", points, workers=workers, progress=False,
                            echo=False, engine="ray")

@@ -92,6 +92,18 @@ def _loopback_only() -> None:
         constants.ENABLE_RAY_CLUSTER = False
 
 
+def _import_episode() -> int:
+    import mjslip.runs.sweep.episode  # noqa: F401  (what every task needs)
+    return os.getpid()
+
+
+def warm_up(ray, workers: int) -> int:
+    """Start ``workers`` Ray worker processes and import mjslip's episode code in each (a
+    worker's first task otherwise pays it); returns how many distinct processes answered."""
+    remote = ray.remote(num_cpus=1)(_import_episode)
+    return len(set(ray.get([remote.remote() for _ in range(workers)])))
+
+
 def batch_size(episodes: int, slots: int) -> int:
     """Small batches, at least four per slot, so the load stays even and little is lost with
     a worker; at most 8 episodes each."""
