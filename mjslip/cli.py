@@ -43,19 +43,14 @@ def _seed(text: str) -> int:
 
 
 def _make_parent(path: Path, flag: str) -> None:
-    """Create path's parent directory and check a file can be written in it (a probe file
-    made and removed), or fail with one line naming it: before anything is simulated."""
-    import tempfile
+    """Create path's parent directory and check it can be written in, or fail with one line
+    naming it: before anything is simulated."""
+    from mjslip.runs.logs import check_writable
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{flag} {path}: cannot create {path.parent}: {exc.strerror}") from None
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".mjslip-probe.", dir=path.parent)
-    except OSError as exc:
-        raise UserError(f"{flag} {path}: cannot write in {path.parent}: {exc.strerror}") from None
-    os.close(fd)
-    os.unlink(probe)
+    check_writable(path.parent, f"{flag} {path}")
 
 
 def _progress_line(line: str) -> None:

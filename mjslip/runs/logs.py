@@ -98,8 +98,14 @@ def check_out_dir(out_dir) -> None:
     if not ancestor.is_dir():
         raise UserError(f"--out {out_dir}: {ancestor} is a file, so the directory cannot be "
                         "created")
+    check_writable(ancestor, f"--out {out_dir}")
+
+
+def check_writable(directory: Path, what: str) -> None:
+    """Refuse a directory nothing can be written in (a probe directory made and removed),
+    before anything is simulated; ``what`` names the option in the message."""
     try:
-        probe = tempfile.mkdtemp(prefix=".mjslip-probe.", dir=ancestor)
+        probe = tempfile.mkdtemp(prefix=".mjslip-probe.", dir=directory)
     except OSError as exc:
-        raise UserError(f"--out {out_dir}: cannot write in {ancestor} ({exc.strerror})") from None
+        raise UserError(f"{what}: cannot write in {directory} ({exc.strerror})") from None
     shutil.rmtree(probe, ignore_errors=True)

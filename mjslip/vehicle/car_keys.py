@@ -71,9 +71,9 @@ _READERS = {
 def _reader(key: str):
     if key in _READERS:
         return _READERS[key]
-    if key.startswith("tyre_") or key in VehicleParams.__dataclass_fields__:
-        if key in VehicleParams.__dataclass_fields__:
-            return _params_field(key)
+    if key in VehicleParams.__dataclass_fields__:
+        return _params_field(key)
+    if key.startswith("tyre_"):  # the tyre law's parameters, each a numeric of the model
         return _numeric(key)
     raise KeyError(key)
 

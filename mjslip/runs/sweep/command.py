@@ -129,7 +129,7 @@ def cmd_table(args) -> int:
     from mjslip.runs.sweep import table as table_mod
     episodes = table_mod.episodes(args.dir)
     if args.columns:
-        wanted = list(dict.fromkeys(s.strip() for s in args.columns.split(",")))
+        wanted = _names("--columns", args.columns)
         unknown = [c for c in wanted if c not in episodes.column_names]
         if unknown:
             raise UserError(f"--columns: no column {', '.join(map(repr, unknown))}; the table "

@@ -10,6 +10,8 @@ import hashlib
 import time
 from pathlib import Path
 
+import pyarrow as pa
+
 from mjslip import atomic
 from mjslip.errors import SimulationDiverged, UserError
 from mjslip.protocols import scenario as scenario_mod
@@ -48,7 +50,6 @@ def simulate_episode(job: dict) -> tuple[dict, bytes | None]:
                 "seed": point.seed, "speed_kmh": sc.speed_kmh, "mu": sc.road.mu,
                 "sets": list(point.sets), "controller": info["controller"],
                 "estimator": info["estimator"], "parameters": sc.as_dict()}
-    import pyarrow as pa
     sink = pa.BufferOutputStream()
     logs.write_parquet(sink, episode.as_dict(), {**metadata, "entry": entry(point, result)})
     payload = sink.getvalue().to_pybytes()

@@ -273,10 +273,18 @@ def _worker_died(point: GridPoint) -> dict:
             "sim_time_s": None, "wall_time_s": None}
 
 
+def _rebuild_manifest(out_dir: Path) -> dict:
+    """``repair`` under the caller's lock, its report's lines on stderr; returns the report."""
+    from mjslip.runs.sweep.repair import repair, report_lines
+    report = repair(out_dir)
+    for line in report_lines(report):
+        print(f"mjslip sweep: {line}", file=sys.stderr)
+    return report
+
+
 def repair_only(out_dir: str | Path) -> dict:
     """``mjslip sweep --repair --out DIR`` without a grid: rebuild the manifest and return
     the report (its lines printed on stderr)."""
-    from mjslip.runs.sweep.repair import repair, report_lines
     out_dir = Path(out_dir)
     if not out_dir.is_dir():
         raise UserError(f"--out {out_dir}: no such directory; nothing to repair")
@@ -284,12 +292,9 @@ def repair_only(out_dir: str | Path) -> dict:
     lock = _Lock(out_dir)
     try:
         _remove_stale_temporaries(out_dir)
-        report = repair(out_dir)
+        return _rebuild_manifest(out_dir)
     finally:
         lock.close()
-    for line in report_lines(report):
-        print(f"mjslip sweep: {line}", file=sys.stderr)
-    return report
 
 
 ENGINES = ("local", "ray")
@@ -325,10 +330,7 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
     try:
         _remove_stale_temporaries(out_dir)
         if repair:
-            from mjslip.runs.sweep.repair import repair as rebuild, report_lines
-            repaired = rebuild(out_dir)
-            for line in report_lines(repaired):
-                print(f"mjslip sweep: {line}", file=sys.stderr)
+            repaired = _rebuild_manifest(out_dir)
         manifest = Manifest.open(out_dir)
         manifest.save()  # marks the directory as a sweep from the start
         todo, skipped = [], 0

@@ -185,7 +185,7 @@ def grid_points(scenarios: list[str], speeds: list[float] | None, mus: list[floa
         raise UserError("sweep: no scenario given")
     sets = tuple(sets)
     controller_axis = _axis(controller, DEFAULT_CONTROLLER)
-    estimator_axis = [None] if estimator is None else _axis(estimator, None)
+    estimator_axis = _axis(estimator, None)
     size = (len(dict.fromkeys(scenarios)) * len(speeds or [None]) * len(mus or [None])
             * len(seeds) * len(controller_axis) * len(estimator_axis)
             * len(dict.fromkeys(vehicles or [None])) * len(dict.fromkeys(noise or [None])))

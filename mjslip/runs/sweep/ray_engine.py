@@ -110,9 +110,9 @@ def batch_size(episodes: int, slots: int) -> int:
     return max(1, min(8, episodes // (4 * max(slots, 1))))
 
 
-def _run_batch(jobs: list[dict]) -> list[tuple[str, dict, bytes | None]]:
+def _run_batch(jobs: list[dict]) -> list[tuple[dict, bytes | None]]:
     from mjslip.runs.sweep.episode import simulate_episode
-    return [(job["point"]["scenario"], *simulate_episode(job)) for job in jobs]
+    return [simulate_episode(job) for job in jobs]
 
 
 def run(todo: list, out_dir: Path, workers: int, record, stop: list, address: str | None,
@@ -148,7 +148,7 @@ def run(todo: list, out_dir: Path, workers: int, record, stop: list, address: st
                         for point in batch:
                             record(point, died(point))
                         continue
-                    for point, (_, result, payload) in zip(batch, results):
+                    for point, (result, payload) in zip(batch, results):
                         if payload is not None:
                             write_episode_file(out_dir / point.file, payload)
                         record(point, result)
