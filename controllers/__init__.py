@@ -60,6 +60,12 @@ def register(cls: type) -> type:
     return REGISTRY.register(cls.name, cls)
 
 
+def estimator_for(controller: str, estimator: str | None = None) -> str | None:
+    """The estimator a run of ``controller`` uses: ``estimator`` if given, else the
+    controller's ``default_estimator`` (None: none). An unknown controller is refused."""
+    return estimator or getattr(REGISTRY.get(controller), "default_estimator", None)
+
+
 def make(name: str, plan, seed: int = 0) -> Controller:
     """The registered controller ``name`` built for a run plan."""
     return REGISTRY.get(name)(plan, seed)

@@ -11,6 +11,9 @@ left by a process that was killed is removed by the next write into the
 same directory (``remove_stale``).
 Run directories, sweep episode files and the sweep manifest are all
 written by this one function.
+
+``check_out_dir`` and ``check_writable`` refuse a destination that cannot be
+written before anything is computed for it.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ import shutil
 import tempfile
 from pathlib import Path
 from typing import Callable
+
+from mjslip.errors import UserError
 
 
 def _umask_mode(path: Path, directory: bool) -> None:
@@ -110,3 +115,33 @@ def write(target: str | Path, fill: Callable[[Path], None], directory: bool = Fa
     if durable:
         fsync(target.parent, directory=True)
     return target
+
+
+def check_out_dir(out_dir) -> None:
+    """Refuse an --out that is empty text, exists and is not empty, or cannot be created (a
+    probe directory is made and removed in its nearest existing ancestor, before anything is
+    simulated)."""
+    if str(out_dir).strip() == "":
+        raise UserError("--out '': an empty path; name a directory (or leave --out out for "
+                        "the default under runs/)")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
+        raise UserError(f"--out {out_dir}: exists and is not an empty directory; "
+                        "choose a new directory (nothing is overwritten)")
+    ancestor = out_dir.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UserError(f"--out {out_dir}: {ancestor} is a file, so the directory cannot be "
+                        "created")
+    check_writable(ancestor, f"--out {out_dir}")
+
+
+def check_writable(directory: Path, what: str) -> None:
+    """Refuse a directory nothing can be written in (a probe directory made and removed),
+    before anything is simulated; ``what`` names the option in the message."""
+    try:
+        probe = tempfile.mkdtemp(prefix=".mjslip-probe.", dir=directory)
+    except OSError as exc:
+        raise UserError(f"{what}: cannot write in {directory} ({exc.strerror})") from None
+    shutil.rmtree(probe, ignore_errors=True)

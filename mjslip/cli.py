@@ -12,7 +12,6 @@ headless; ``view`` needs a display (DISPLAY or WAYLAND_DISPLAY).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -45,7 +44,7 @@ def _seed(text: str) -> int:
 def _make_parent(path: Path, flag: str) -> None:
     """Create path's parent directory and check it can be written in, or fail with one line
     naming it: before anything is simulated."""
-    from mjslip.runs.logs import check_writable
+    from mjslip.atomic import check_writable
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -59,15 +58,21 @@ def _progress_line(line: str) -> None:
 
 
 def _print_json(obj) -> None:
-    from mjslip.runs.logs import jsonable
-    print(json.dumps(obj, indent=2, default=jsonable))
+    from mjslip import jsonio
+    print(jsonio.dumps(obj, indent=2))
 
 
 def _scenario(args):
-    """The scenario of a run-like command, loaded and overridden; noise from --noise if given."""
+    """The scenario of a run-like command, loaded and overridden; noise from --noise if given.
+
+    The controller and estimator names are checked here too, before anything is built."""
     import dataclasses
+    from mjslip import controllers, estimators
     from mjslip.protocols import scenario
     sc = scenario.load(args.scenario, args.speed, args.mu, args.set, args.vehicle)
+    estimator = controllers.estimator_for(args.controller, args.estimator)
+    if estimator is not None:
+        estimators.resolve(estimator)
     noise = getattr(args, "noise", None)
     if noise is not None and noise != sc.sim.noise:
         sc = dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, noise=noise))
@@ -77,15 +82,16 @@ def _scenario(args):
 def cmd_run(args) -> int:
     if args.video:
         _headless_gl()
-    from mjslip.runs import logs, run
-    from mjslip.runs.plan import make_plan
-    sc = _scenario(args)
+    from mjslip.atomic import check_out_dir
+    sc = _scenario(args)  # arguments first: a bad one is refused before the heavy imports
     if args.out is not None:
-        logs.check_out_dir(args.out)
+        check_out_dir(args.out)
+    from mjslip.runs import run
+    from mjslip.runs.plan import make_plan
     if not args.video:
         plan = make_plan(sc, args.seed, args.controller, args.estimator)
         out_dir = Path(args.out) if args.out is not None else run.default_out_dir(plan)
-        logs.check_out_dir(out_dir)
+        check_out_dir(out_dir)
         episode = run.simulate(plan)
         info = run.summary(plan, episode)
         run.write_run(out_dir, plan, episode, info, with_plots=not args.no_plots)

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from mjslip.vehicle.actuators import Actuators
-from mjslip.vehicle.sensors import NOISE_MODELS, SENSOR_COLUMNS, Sensors, Timing
+from mjslip.vehicle.sensors import NOISE_MODELS, SENSOR_COLUMNS, Sensors
+from mjslip.vehicle.timing import Timing
 
 DT = 0.01
 COL = {name: i for i, name in enumerate(SENSOR_COLUMNS)}

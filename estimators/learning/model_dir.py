@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from mjslip.errors import UserError
-from mjslip import atomic
+from mjslip import atomic, jsonio
 
 SCHEMA = "mjslip-model/1"
 WEIGHTS, META = "weights.npz", "model.json"
@@ -52,7 +52,7 @@ def write(out_dir: str | Path, meta: dict, arrays: dict[str, np.ndarray]) -> Pat
 
     def fill(tmp: Path) -> None:
         (tmp / WEIGHTS).write_bytes(blob)
-        (tmp / META).write_text(json.dumps(record, indent=1, allow_nan=False) + "\n")
+        jsonio.write(tmp / META, record, indent=1)
 
     return atomic.write(out_dir, fill, directory=True)
 

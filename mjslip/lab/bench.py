@@ -29,6 +29,9 @@ README).
 
 lm_train_s, estimator_step_us and controller_step_us: ``bench_learning``.
 
+startup_s, startup_plots_s, refusal_s and first_run_s: ``bench_startup`` (child
+processes running the command line).
+
 video_fps: frames per wall second of rendering (``VideoRecorder.render_wall_s``: the
 scene, the HUD, the beta strip and the encoding; not the simulation) of a
 ``VIDEO_DURATION_S`` video of ``VIDEO_SCENARIO`` on the course-wide camera at 640x480
@@ -186,6 +189,9 @@ def run(repeats: int = 5, sweep_workers: int | None = 2, progress=None) -> dict:
     report.update(bench_learning.estimator_steps())
     report.update(bench_learning.controller_step())
     report["video_fps"] = video_fps()["video_fps"]
+    from mjslip.lab import bench_startup
+    say("bench: start-up of a command (warm, with plots, refused, first run)")
+    report.update(bench_startup.startup(repeats))
     return report
 
 

@@ -30,9 +30,9 @@ from mjslip.protocols.steer import Steer
 from mjslip.resources import data_dir
 from mjslip.schema import build, field
 from mjslip.vehicle import vehicles
-from mjslip.vehicle import world as world_mod
 from mjslip.vehicle.params import check_car_overrides
-from mjslip.vehicle.sensors import Timing
+from mjslip.vehicle.surfaces import Box, Surface, patches
+from mjslip.vehicle.timing import Timing
 
 METRICS = ("cones_hit", "max_lateral_deviation_m", "passed", "sine_with_dwell", "collisions",
            "understeer_gradient", "stopping_distance")
@@ -199,24 +199,24 @@ class Scenario:
             return Path.from_waypoints([tuple(p) for p in self.reference.waypoints])
         return self.lane_path(self.reference.lane)
 
-    def surfaces(self) -> list[world_mod.Surface]:
+    def surfaces(self) -> list[Surface]:
         r = self.road
         line = self.centreline()
         half_road = r.lanes * r.lane_width_m / 2
         pad = max(r.margin_m, r.width_m / 2 - half_road)
-        area = world_mod.Box(float(line.x.min()) - half_road - pad,
+        area = Box(float(line.x.min()) - half_road - pad,
                              float(line.x.max()) + half_road + pad,
                              float(line.y.min()) - half_road - pad,
                              float(line.y.max()) + half_road + pad)
         if r.friction == "uniform":
-            return [world_mod.Surface(r.mu, (area,))]
+            return [Surface(r.mu, (area,))]
         if r.friction == "split":
-            patch = world_mod.Box(area.x_min, area.x_max, area.y_min, 0.0)
-            return world_mod.patches(r.mu, area, [(patch, r.mu_other)])
+            patch = Box(area.x_min, area.x_max, area.y_min, 0.0)
+            return patches(r.mu, area, [(patch, r.mu_other)])
         if r.friction == "step":
-            patch = world_mod.Box(r.step_x_m, area.x_max, area.y_min, area.y_max)
-            return world_mod.patches(r.mu, area, [(patch, r.mu_other)])
-        return world_mod.patches(r.mu, area, [(world_mod.Box(p.x_min, p.x_max, p.y_min, p.y_max),
+            patch = Box(r.step_x_m, area.x_max, area.y_min, area.y_max)
+            return patches(r.mu, area, [(patch, r.mu_other)])
+        return patches(r.mu, area, [(Box(p.x_min, p.x_max, p.y_min, p.y_max),
                                                p.mu) for p in r.patches])
 
 

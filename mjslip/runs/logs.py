@@ -1,4 +1,4 @@
-"""Log files: Parquet tables with mjslip metadata, JSON documents, and output-path checks.
+"""Log files: Parquet tables with mjslip metadata.
 
 A log's Parquet schema metadata holds one JSON object under the key
 ``mjslip``; its ``schema`` entry names the log layout
@@ -11,15 +11,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mjslip.errors import UserError
+from mjslip import jsonio
 from mjslip.sim.layout import LOG_SCHEMA
 
 
@@ -33,7 +31,7 @@ def payload_sha256(table: pa.Table) -> str:
         values = np.ascontiguousarray(column.to_numpy(zero_copy_only=False))
         digest.update(f"{name}\0{column.type}\0{values.shape[0]}\0".encode())
         digest.update(values.tobytes() if values.dtype != object else
-                      json.dumps(values.tolist(), default=jsonable).encode())
+                      jsonio.dumps(values.tolist()).encode())
     return digest.hexdigest()
 
 
@@ -42,7 +40,7 @@ def write_parquet(path, columns: dict[str, np.ndarray], metadata: dict) -> None:
     (JSON-able) is stored with the schema version and the payload checksum added."""
     table = pa.table({k: pa.array(np.asarray(v)) for k, v in columns.items()})
     meta = {"schema": LOG_SCHEMA, **metadata, "payload_sha256": payload_sha256(table)}
-    table = table.replace_schema_metadata({"mjslip": json.dumps(meta, default=jsonable)})
+    table = table.replace_schema_metadata({"mjslip": jsonio.dumps(meta)})
     pq.write_table(table, path)
 
 
@@ -67,45 +65,3 @@ def parquet_metadata(path: Path) -> dict:
 def read_parquet(path: Path) -> dict[str, np.ndarray]:
     table = pq.read_table(path)
     return {name: table.column(name).to_numpy() for name in table.column_names}
-
-
-def write_json(path: Path, obj) -> None:
-    path.write_text(json.dumps(obj, indent=2, sort_keys=False, default=jsonable) + "\n")
-
-
-def jsonable(x):
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
-
-
-def check_out_dir(out_dir) -> None:
-    """Refuse an --out that is empty text, exists and is not empty, or cannot be created (a
-    probe directory is made and removed in its nearest existing ancestor, before anything is
-    simulated)."""
-    if str(out_dir).strip() == "":
-        raise UserError("--out '': an empty path; name a directory (or leave --out out for "
-                        "the default under runs/)")
-    out_dir = Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
-        raise UserError(f"--out {out_dir}: exists and is not an empty directory; "
-                        "choose a new directory (nothing is overwritten)")
-    ancestor = out_dir.parent
-    while not ancestor.exists() and ancestor != ancestor.parent:
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise UserError(f"--out {out_dir}: {ancestor} is a file, so the directory cannot be "
-                        "created")
-    check_writable(ancestor, f"--out {out_dir}")
-
-
-def check_writable(directory: Path, what: str) -> None:
-    """Refuse a directory nothing can be written in (a probe directory made and removed),
-    before anything is simulated; ``what`` names the option in the message."""
-    try:
-        probe = tempfile.mkdtemp(prefix=".mjslip-probe.", dir=directory)
-    except OSError as exc:
-        raise UserError(f"{what}: cannot write in {directory} ({exc.strerror})") from None
-    shutil.rmtree(probe, ignore_errors=True)

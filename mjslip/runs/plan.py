@@ -13,14 +13,13 @@ read the plan.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import mujoco
 import numpy as np
 
 from mjslip import controllers, estimators
 from mjslip.errors import UserError
-from mjslip.protocols import course_path
 from mjslip.protocols.courses import CONE_RADIUS_M, Course
 from mjslip.protocols.path import Path
 from mjslip.protocols.scenario import Scenario
@@ -29,6 +28,9 @@ from mjslip.protocols.traffic import Traffic
 from mjslip.runs import fmvss126
 from mjslip.vehicle.params import VehicleParams, check_geometry, vehicle_params
 from mjslip.vehicle.world import World, build_world
+
+if TYPE_CHECKING:
+    from mjslip.protocols import course_path
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,9 +117,7 @@ def make_plan(scenario: Scenario, seed: int = 0, controller: str = "driver",
     Unknown controller or estimator names, and unusable model directories, are
     refused here, before anything is built.
     """
-    # A controller that needs estimates names its estimator; the run's --estimator wins.
-    estimator = estimator or getattr(controllers.REGISTRY.get(controller),
-                                     "default_estimator", None)
+    estimator = controllers.estimator_for(controller, estimator)
     if estimator is not None:
         estimators.resolve(estimator)
     sc = scenario
@@ -163,6 +163,7 @@ def _course_path(sc: Scenario, course: Course, params: VehicleParams):
     """The optimised path through the scenario's cone course at its entry speed, or None."""
     if not sc.follows_course():
         return None
+    from mjslip.protocols import course_path  # its solver and splines: cone courses only
     half_road = sc.road.lanes * sc.road.lane_width_m / 2
     fitted = course_path.solve(course.cones, course.sides, CONE_RADIUS_M, sc.cones.margin_m,
                                sc.speed_mps, params, sc.road.mu,

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from mjslip import controllers, estimators
-from mjslip import atomic
-from mjslip.runs import logs, metrics, plots
+from mjslip import atomic, jsonio
+from mjslip.runs import logs, metrics
 from mjslip.runs.plan import RunPlan
 from mjslip.schema import to_toml
 from mjslip.sim.layout import LOG_SCHEMA
@@ -96,17 +96,18 @@ def write_run(out_dir: Path, plan: RunPlan, episode: Episode, info: dict,
               with_plots: bool = True, extra=None) -> Path:
     """Write the run directory atomically; ``extra(tmp_dir)`` may add files (e.g. a video)."""
     log = episode.as_dict()
-    logs.check_out_dir(out_dir)
+    atomic.check_out_dir(out_dir)
 
     def fill(tmp: Path) -> None:
         logs.write_parquet(tmp / "log.parquet", log, {"scenario": plan.name, "seed": plan.seed})
-        logs.write_json(tmp / "summary.json", info)
+        jsonio.write(tmp / "summary.json", info)
         (tmp / SCENARIO_FILE).write_text(
             f"# {plan.name}, resolved as this run used it: `mjslip run` this file to repeat "
             f"it (with --seed {plan.seed}).\n" + to_toml(plan.scenario, skip=("source",)))
         if episode.poses is not None:
             write_replay(tmp / REPLAY_FILE, plan, episode.poses)
         if with_plots:
+            from mjslip.runs import plots  # matplotlib: only when plotting
             plots.plot_run(log, plan, tmp)
             plots.plot_track(log, plan, tmp)
         if extra is not None:

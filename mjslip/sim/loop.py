@@ -47,7 +47,8 @@ from mjslip.vehicle import truth
 from mjslip.vehicle.car import CarPhysics
 from mjslip.vehicle.actuators import Actuators
 from mjslip.vehicle.native import njit
-from mjslip.vehicle.sensors import SENSOR_COLUMNS, NoiseModel, Sensors, Timing, noise_model
+from mjslip.vehicle.sensors import SENSOR_COLUMNS, NoiseModel, Sensors, noise_model
+from mjslip.vehicle.timing import Timing
 from mjslip.vehicle.steering import ackermann_rad
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjslip.vehicle.sensors import Timing, lag_gain
+from mjslip.vehicle.timing import Timing, lag_gain
 
 
 class Actuators:

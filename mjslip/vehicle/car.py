@@ -36,6 +36,7 @@ import numpy as np
 
 from mjslip.constants import WHEELS
 from mjslip.vehicle import tyres
+from mjslip.vehicle import native
 from mjslip.vehicle.native import mj_step1, mj_step2, njit
 from mjslip.vehicle.params import VehicleParams, vehicle_params
 from mjslip.vehicle.world import World
@@ -131,6 +132,9 @@ class CarPhysics:
         # object holds both for its whole life and never replaces them; the
         # views above (sensordata, xfrc_applied, ...) rely on the same rule.
         self._physics_steps = physics_loop(self.tyre_model)
+        self._compile_key = f"physics-{self.tyre_model.name}"
+        self._compiling = native.announce_compilation(
+            self._compile_key, f"the physics loop of tyre model {self.tyre_model.name}")
         self._step_args = (m._address, d._address, self.timestep_s, self.radius_m,
                            self._tyre_fields, self._fz0, self._friction_tiles, self._hub_vel,
                            self._hub_xpos, self._hub_xmat, self._spin, self._contact,
@@ -161,6 +165,9 @@ class CarPhysics:
         # One step with no commands makes every derived array describe t = 0.
         self.command(np.zeros(2), np.zeros(4), 1.0)
         self.step(1)
+        if self._compiling:
+            native.compiled(self._compile_key)
+            self._compiling = False
 
     # --- commands -------------------------------------------------------------
     def command(self, steer_rad: np.ndarray, torque_nm: np.ndarray, hold_s: float) -> None:

@@ -13,9 +13,20 @@ sources: any edit starts a fresh cache. The directory is
 sets ``numba.config.CACHE_DIR`` to it when imported: the one configuration
 mjslip makes at import time, because it must precede every compilation.
 
+A compiled closure (the car's physics loop around a tyre model's ``step``)
+is found in the cache by a hash of its code and of its captured values,
+pickled. numba pickles a compiled function with a random identity drawn
+once per process, so a loop capturing one never matched its cache entry
+and was compiled again in every process (about 2 s). ``njit`` therefore
+gives each module-level function an identity of its own module and name,
+the same in every process.
+
 libmujoco is the very library the ``mujoco`` bindings loaded (read from the
 process's memory map on Linux), so the compiled loop and the bindings share
-one copy of MuJoCo and its globals.
+one copy of MuJoCo and its globals. It is loaded when ``mj_step1`` or
+``mj_step2`` is first imported from here (by the car), not by ``njit``'s
+users: a command that only validates its arguments imports neither MuJoCo
+nor libmujoco.
 """
 
 from __future__ import annotations
@@ -25,10 +36,7 @@ import hashlib
 import os
 from pathlib import Path
 
-import llvmlite.binding
-import mujoco
 import numba
-from numba import types
 
 _PACKAGE = Path(__file__).resolve().parents[1]  # the mjslip package
 
@@ -52,11 +60,20 @@ def cache_dir() -> Path:
 
 
 numba.config.CACHE_DIR = str(cache_dir())
-njit = numba.njit(cache=True)
+_njit_cached = numba.njit(cache=True)
+
+
+def njit(func):
+    """``numba.njit(cache=True)`` with a process-independent identity (see the module doc)."""
+    dispatcher = _njit_cached(func)
+    if "<locals>" not in func.__qualname__:  # a closure's name is not unique
+        dispatcher._set_uuid(f"{func.__module__}.{func.__qualname__}")
+    return dispatcher
 
 
 def libmujoco_path() -> str:
     """The libmujoco file the ``mujoco`` bindings have loaded into this process."""
+    import mujoco  # loads libmujoco
     maps = Path("/proc/self/maps")
     if maps.exists():
         for line in maps.read_text().splitlines():
@@ -74,7 +91,46 @@ def libmujoco_path() -> str:
     return found[0]
 
 
-llvmlite.binding.load_library_permanently(libmujoco_path())
-_model_data = types.void(types.voidptr, types.voidptr)
-mj_step1 = types.ExternalFunction("mj_step1", _model_data)
-mj_step2 = types.ExternalFunction("mj_step2", _model_data)
+COMPILE_ESTIMATE = "about 10 s on 2 cores"
+"""What the first run of a tyre model's physics loop costs before it simulates (measured:
+8-10 s on this project's 2-core machines, loop and tick functions together)."""
+
+
+def announce_compilation(key: str, what: str) -> bool:
+    """Say on stderr, once per install (or edit of the sources), that ``what`` compiles now.
+
+    Returns whether it was announced; ``compiled(key)`` records that it is done, so later
+    processes load it from the cache silently.
+    """
+    if (cache_dir() / f"{key}.compiled").exists():
+        return False
+    import sys
+    print(f"mjslip: compiling {what} for this install, once ({COMPILE_ESTIMATE}); later "
+          f"runs load it from {cache_dir()}", file=sys.stderr, flush=True)
+    return True
+
+
+def compiled(key: str) -> None:
+    """Record that ``key`` is compiled into the cache (see ``announce_compilation``)."""
+    try:
+        cache_dir().mkdir(parents=True, exist_ok=True)
+        (cache_dir() / f"{key}.compiled").touch()
+    except OSError:
+        pass  # a read-only cache: numba itself then compiles in memory every time
+
+
+_EXTERNAL = ("mj_step1", "mj_step2")
+
+
+def __getattr__(name: str):
+    """``mj_step1`` and ``mj_step2``: MuJoCo's C functions ``(m, d) -> void``, callable
+    from compiled code (libmujoco is loaded into llvmlite on the first request)."""
+    if name not in _EXTERNAL:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import llvmlite.binding
+    from numba import types
+    llvmlite.binding.load_library_permanently(libmujoco_path())
+    signature = types.void(types.voidptr, types.voidptr)
+    for external in _EXTERNAL:
+        globals()[external] = types.ExternalFunction(external, signature)
+    return globals()[name]

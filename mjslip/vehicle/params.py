@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Callable, NamedTuple
+from typing import TYPE_CHECKING, Callable, NamedTuple
 
-import mujoco
 import numpy as np
 
 from mjslip.constants import GRAVITY_MPS2, WHEELS
@@ -23,6 +22,9 @@ from mjslip.errors import UserError, did_you_mean
 from mjslip.resources import car_xml
 from mjslip.schema import check_range
 from mjslip.vehicle import tyres
+
+if TYPE_CHECKING:
+    import mujoco
 
 FRONT = np.array([True, True, False, False])
 LEFT = np.array([True, False, True, False])
@@ -122,6 +124,7 @@ def _numeric(model: mujoco.MjModel, name: str) -> float:
 
 def vehicle_params(model: mujoco.MjModel) -> VehicleParams:
     """Derive the parameters from a compiled car model (at its home pose)."""
+    import mujoco  # here, not at the top: checking overrides needs no MuJoCo
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
     mujoco.mj_forward(model, data)
@@ -167,6 +170,7 @@ def vehicle_params(model: mujoco.MjModel) -> VehicleParams:
 
 def tyre_model_name(model: mujoco.MjModel) -> str:
     """The tyre model a compiled car names in its custom text ``tyre_model``."""
+    import mujoco  # here, not at the top: checking overrides needs no MuJoCo
     i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TEXT, "tyre_model")
     if i < 0:
         raise UserError("the car model names no tyre model (custom text 'tyre_model')")
@@ -423,7 +427,12 @@ BODY_OVERRIDES: dict[str, Override] = {
 
 @functools.cache
 def _default_tyre_model() -> str:
-    return mujoco.MjSpec.from_file(str(car_xml())).text("tyre_model").data
+    """The tyre model ``car.xml`` names (its custom text ``tyre_model``), read as XML."""
+    from xml.etree import ElementTree
+    for text in ElementTree.parse(car_xml()).iter("text"):
+        if text.get("name") == "tyre_model":
+            return text.get("data")
+    raise ValueError(f"{car_xml()}: no custom text 'tyre_model'")
 
 
 def car_overrides(tyre_model: str | None = None) -> dict[str, Override]:
@@ -450,7 +459,9 @@ def check_car_overrides(values, where: str = "", prefix: str = "car.",
     at = f"{where}: " if where else ""
     if not isinstance(values, dict):
         raise UserError(f"{at}car must be a table, got {values!r}")
-    allowed = car_overrides(tyre_model)
+    # The tyre model's keys (and its compiled module) only when a key is not the body's.
+    allowed = (BODY_OVERRIDES if all(key in BODY_OVERRIDES for key in values)
+               else car_overrides(tyre_model))
     out = {}
     for key, number in values.items():
         if key not in allowed:
@@ -500,6 +511,7 @@ def _balance_springs(spec: mujoco.MjSpec) -> None:
 
 
 def _place_cm_sites(spec: mujoco.MjSpec) -> None:
+    import mujoco  # here, not at the top: checking overrides needs no MuJoCo
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)

@@ -32,8 +32,7 @@ import dataclasses
 import numpy as np
 
 from mjslip.errors import UserError
-from mjslip.schema import field
-from mjslip.vehicle.native import njit
+from mjslip.vehicle.timing import Timing, lag_gain
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,64 +68,15 @@ _SPEED, _STEER, _MU = (SENSOR_COLUMNS.index(c) for c in ("sensor_vx_mps", "senso
                                                           "sensor_mu"))
 
 
-@dataclasses.dataclass(frozen=True)
-class Timing:
-    """When each sensor channel is read and how the actuators follow their commands.
-
-    Defaults are a production car's, chosen (no seed gives them): MEMS IMU
-    and wheel-speed filtering of a few ms, a GNSS-aided INS pose at 100 Hz
-    with 10 ms latency (a GNSS receiver alone: about 10 Hz and 100 ms), a
-    friction estimate that converges in about half a second with a 0.05
-    bias, an electric drive's 20 ms torque lag, and hydraulic brakes with
-    50 ms of dead time and a 30 ms lag.
-    """
-
-    ideal: bool = field(False, "every channel on time every tick, mu known exactly, actuators "
-                               "without lag (the rest of this table is then ignored)")
-    imu_latency_s: float = field(0.005, "accelerometer and gyro latency, s", 0.0, 1.0, False)
-    speed_latency_s: float = field(0.005, "ground-speed sensor latency, s", 0.0, 1.0, False)
-    steer_latency_s: float = field(0.005, "steering-angle sensor latency, s", 0.0, 1.0, False)
-    wheel_speed_latency_s: float = field(0.005, "wheel-speed sensors' latency, s", 0.0, 1.0,
-                                         False)
-    pose_rate_hz: float = field(100.0, "GNSS/INS pose output rate, Hz", 0.1, 10000.0)
-    pose_latency_s: float = field(0.01, "GNSS/INS pose latency, s", 0.0, 2.0, False)
-    mu_time_constant_s: float = field(0.5, "friction estimate's lag after a change of road "
-                                           "mu, s", 0.0, 60.0, False)
-    mu_bias_sigma: float = field(0.05, "friction estimate's per-episode bias (standard "
-                                       "deviation)", 0.0, 1.0, False)
-    drive_lag_s: float = field(0.02, "first-order lag of the drive torque, s", 0.0, 5.0, False)
-    brake_delay_s: float = field(0.05, "hydraulic dead time of the brakes, s", 0.0, 5.0, False)
-    brake_lag_s: float = field(0.03, "first-order lag of the brake torque after its dead "
-                                     "time, s", 0.0, 5.0, False)
-
-    def effective(self) -> "Timing":
-        """Itself, or all zeros and every tick when ``ideal``."""
-        if not self.ideal:
-            return self
-        return Timing(ideal=True, imu_latency_s=0.0, speed_latency_s=0.0, steer_latency_s=0.0,
-                      wheel_speed_latency_s=0.0, pose_rate_hz=1e4, pose_latency_s=0.0,
-                      mu_time_constant_s=0.0, mu_bias_sigma=0.0, drive_lag_s=0.0,
-                      brake_delay_s=0.0, brake_lag_s=0.0)
-
-    def latencies_s(self) -> np.ndarray:
-        """Per sensor column (SENSOR_COLUMNS order), s."""
-        out = np.zeros(_N)
-        out[_IMU] = self.imu_latency_s
-        out[_WHEEL] = self.wheel_speed_latency_s
-        out[_POSE] = self.pose_latency_s
-        out[_SPEED] = self.speed_latency_s
-        out[_STEER] = self.steer_latency_s
-        return out
-
-
-def lag_gain(time_constant_s: float, dt_s: float) -> float:
-    """The share of the gap a first-order lag closes in one step of dt (1 without lag)."""
-    return 1.0 if time_constant_s <= 0 else float(-np.expm1(-dt_s / time_constant_s))
-
-
-@njit
-def _add_noise(exact, bias, sigma, z):
-    return exact + bias + sigma * z  # one fused loop instead of three numpy calls
+def latencies_s(timing: Timing) -> np.ndarray:
+    """Per sensor column (SENSOR_COLUMNS order), s."""
+    out = np.zeros(_N)
+    out[_IMU] = timing.imu_latency_s
+    out[_WHEEL] = timing.wheel_speed_latency_s
+    out[_POSE] = timing.pose_latency_s
+    out[_SPEED] = timing.speed_latency_s
+    out[_STEER] = timing.steer_latency_s
+    return out
 
 
 def noise_model(name: str) -> NoiseModel:
@@ -150,7 +100,7 @@ class Sensors:
         self.noise = noise
         self.rng = rng
         timing = timing.effective()
-        delay_ticks = timing.latencies_s() / control_dt_s
+        delay_ticks = latencies_s(timing) / control_dt_s
         self._whole = np.floor(delay_ticks).astype(int)
         self._fraction = delay_ticks - self._whole
         self._history = np.zeros((int(self._whole.max()) + 2, _N))
@@ -202,4 +152,4 @@ class Sensors:
             self._next = 0
         white = self._white[self._next]
         self._next += 1
-        return _add_noise(self._timed(exact), self.bias, self.sigma, white)
+        return self._timed(exact) + self.bias + self.sigma * white

@@ -17,13 +17,12 @@ The protocol is in ``protocol``, the aggregation in ``report``.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from mjslip import atomic, estimators
+from mjslip import atomic, estimators, jsonio
 from mjslip.errors import UserError
 from mjslip.lab.sideslip import figures, protocol, report
 from mjslip.lab.sideslip.protocol import DATASETS, FULL, QUICK, say
@@ -74,7 +73,7 @@ def run(out: str | Path, quick: bool = False, vehicle: str | None = None,
     tables["wall_time_s"] = time.perf_counter() - started
     (out / "figures").mkdir(parents=True, exist_ok=True)
     shown = _figures(out / "figures", grid, *first)
-    atomic.write(out / "tables.json", lambda p: p.write_text(json.dumps(tables, indent=1)))
+    atomic.write(out / "tables.json", lambda p: jsonio.write(p, tables, indent=1))
     text = _markdown(tables, grid, shown, quick)
     atomic.write(out / "report.md", lambda p: p.write_text(text))
     say(f"done in {tables['wall_time_s']:.0f} s: {out / 'report.md'}")

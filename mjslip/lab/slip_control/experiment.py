@@ -21,13 +21,13 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from mjslip import atomic, jsonio
 from mjslip.constants import GRAVITY_MPS2
 from mjslip.controllers import narma_car
 from mjslip.errors import SimulationDiverged, UserError
@@ -256,7 +256,7 @@ def run_experiment(out, quick: bool = False, vehicle: str | None = None,
     tables = {"vehicle": vehicle, "quick": quick, "identification": ident,
               "seed000": {"r": SEED000_R, "best_val_mse": SEED000_MSE},
               "closed_loop": table, "runs": rows, "goals": goals(table, ident)}
-    (out / "tables.json").write_text(json.dumps(tables, indent=1) + "\n")
+    atomic.write(out / "tables.json", lambda p: jsonio.write(p, tables, indent=1))
     shipped = narma_car.MODELS
     try:  # the figures' runs use this experiment's models, as the workers did
         _use_models(str(models))

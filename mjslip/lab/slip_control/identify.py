@@ -20,12 +20,11 @@ follow the actuators: the drive's 20 ms lag, the brakes' 50 ms dead time and 30 
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
 
-from mjslip import estimators
+from mjslip import atomic, estimators, jsonio
 from mjslip.constants import WHEELS
 from mjslip.controllers import random_hold
 from mjslip.controllers.narma_l2 import NarmaL2
@@ -150,5 +149,5 @@ def identify_all(sweeps: list[str], out_dir, vehicle: str = "seed000",
         ctl.save(Path(out_dir) / loop)
         out[loop] = {k: ctl.record[k] for k in ("val_r", "val_mse_plant", "test_r2", "epochs",
                                                 "best_epoch", "samples", "stop_reason")}
-    (Path(out_dir) / "identification.json").write_text(json.dumps(out, indent=1) + "\n")
+    atomic.write(Path(out_dir) / "identification.json", lambda p: jsonio.write(p, out, indent=1))
     return out

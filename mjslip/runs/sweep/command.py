@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from mjslip import jsonio
 from mjslip.errors import UserError
 
 EXIT_INTERRUPTED = 130
@@ -33,7 +33,7 @@ def cmd_sweep(args) -> int:
                             "to rebuild a sweep directory's manifest)")
         report = repair_only(args.out)
         if args.json:
-            print(json.dumps(report, indent=2))
+            print(jsonio.dumps(report, indent=2))
         return 0
     speeds = parse_floats("--speeds", args.speeds) if args.speeds is not None else None
     mus = parse_floats("--mu", args.mu) if args.mu is not None else None
@@ -63,7 +63,7 @@ def cmd_sweep(args) -> int:
                  "to resume")
     print(line, file=sys.stderr)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(jsonio.dumps(summary, indent=2))
     if not summary["interrupted"]:
         return 0
     return EXIT_TERMINATED if summary["signal"] == "SIGTERM" else EXIT_INTERRUPTED
@@ -147,7 +147,7 @@ def cmd_table(args) -> int:
         pacsv.write_csv(grouped if args.grouped else shown, sys.stdout.buffer)
     else:
         rows = (grouped if args.grouped else shown).to_pylist()
-        print(json.dumps(rows, indent=1, allow_nan=False))
+        print(jsonio.dumps(rows, indent=1))
     return 0
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from mjslip.errors import UserError
 from mjslip import atomic
-from mjslip.runs.logs import jsonable
+from mjslip import jsonio
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "mjslip-sweep/1"
@@ -205,7 +205,7 @@ class Manifest:
 
     def _line(self, key: str) -> str:
         if key not in self._lines:
-            self._lines[key] = json.dumps(self.entries[key], allow_nan=False, default=jsonable)
+            self._lines[key] = jsonio.dumps(self.entries[key])
         return self._lines[key]
 
     def save(self) -> None:
