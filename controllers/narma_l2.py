@@ -27,8 +27,8 @@ training from the partial correlation of y(k+d) with u(k) given phi (a plant who
 does not move with u(k) d samples later cannot be controlled this way: ``fit`` refuses it,
 naming d). Levenberg-
 Marquardt with ``trainlm``'s defaults and early stopping on a 15 % validation split
-(``estimators.learning.lm``); the Jacobian comes from torch's forward mode at training only;
-``predict`` and ``control`` are numpy.
+(``estimators.learning.lm``), on a Jacobian written out below, with the same bits on every
+machine (``mjslip.reproducible``); ``predict`` and ``control`` are numpy.
 
 Defaults from seed 000's Table 1 where they apply to NARMA-L2: 6 hidden units, 2 delayed
 plant outputs, 1 delayed controller output, plant input within +-5, output within +-3.1.
@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -200,27 +201,51 @@ class NarmaL2:
             i += size
         return out
 
-    def _f_g(self, p, phi, xp):
-        """f and g (normalised) for regressors phi (N, n), with numpy or torch as xp."""
-        w = self._unpack(p, xp)
-        f = xp.tanh(phi @ w["wf1"].T + w["bf1"]) @ w["wf2"] + w["bf2"]
-        raw = xp.tanh(phi @ w["wg1"].T + w["bg1"]) @ w["wg2"] + w["bg2"]
-        softplus = xp.logaddexp(raw, 0.0 * raw) if xp is np else xp.nn.functional.softplus(raw)
-        return f, self.sign * (G_MIN + softplus)
+    def _f_g(self, p, phi, parts=False):
+        """f and g (normalised) for regressors phi (N, n); ``parts``: also the hidden
+        activations and g's raw output, for the Jacobian."""
+        w = self._unpack(p, np)
+        tf = np.tanh(phi @ w["wf1"].T + w["bf1"])
+        tg = np.tanh(phi @ w["wg1"].T + w["bg1"])
+        f = tf @ w["wf2"] + w["bf2"]
+        raw = tg @ w["wg2"] + w["bg2"]
+        g = self.sign * (G_MIN + np.logaddexp(raw, 0.0))  # softplus
+        return (f, g, tf, tg, raw) if parts else (f, g)
+
+    def _residual_jacobian(self, p, phi, u, y):
+        """The residual f + g u - y and its Jacobian (N, P) in the order of ``_shapes``:
+        d/dwf1[j, i] = wf2_j (1 - tf_j^2) phi_i, d/dwf2[j] = tf_j, and the g network's alike
+        times c = s softplus'(raw) u, softplus' the logistic 0.5 tanh(raw / 2) + 0.5."""
+        w = self._unpack(p, np)
+        f, g, tf, tg, raw = self._f_g(p, phi, parts=True)
+        c = self.sign * (0.5 * np.tanh(0.5 * raw) + 0.5) * u
+        n, h = phi.shape[1], self.hidden
+        jac = np.empty((len(u), 2 * (h * n + 2 * h + 1)))
+        col = 0
+        for slope, out_w, scale in ((1.0 - tf * tf, w["wf2"], None), (1.0 - tg * tg, w["wg2"], c)):
+            dz = slope * out_w  # d out / d z, (N, h)
+            if scale is not None:
+                dz = dz * scale[:, None]
+            jac[:, col:col + h * n] = (dz[:, :, None] * phi[:, None, :]).reshape(len(u), h * n)
+            jac[:, col + h * n:col + h * n + h] = dz
+            t = tf if scale is None else tg * scale[:, None]
+            jac[:, col + h * n + h:col + h * n + 2 * h] = t
+            jac[:, col + h * n + 2 * h] = 1.0 if scale is None else scale
+            col += h * n + 2 * h + 1
+        return f + g * u - y, jac
 
     def fit(self, u, y, w=None) -> "NarmaL2":
         """Identify f and g on one record or a list of records (module doc); returns self."""
-        import torch  # training only: importing the controllers stays torch-free
-
-        from mjslip.estimators.learning.lm import LMOptions, levenberg_marquardt
+        from mjslip.estimators.learning.lm import (LMOptions, dot, least_squares,
+                                                   levenberg_marquardt)
         phi, uk, target = (a[::self.stride] for a in self.regressors(u, y, w))
         # What of y(k+d) and of u(k) the regressors do not explain (linearly): if those
         # parts are uncorrelated, u(k) does not act on y(k+d) and the law cannot invert it.
         base = np.column_stack([phi, np.ones(len(uk))])
-        y_new = target - base @ np.linalg.lstsq(base, target, rcond=None)[0]
-        u_new = uk - base @ np.linalg.lstsq(base, uk, rcond=None)[0]
-        partial = float(np.dot(y_new, u_new) / max(np.linalg.norm(y_new) *
-                                                   np.linalg.norm(u_new), 1e-300))
+        y_new = target - base @ least_squares(base, target)
+        u_new = uk - base @ least_squares(base, uk)
+        partial = float(dot(y_new, u_new) / max(np.sqrt(dot(y_new, y_new) * dot(u_new, u_new)),
+                                                1e-300))
         if self.input_sign not in (0.0, 1.0, -1.0):
             raise UserError(f"NarmaL2: input_sign={self.input_sign!r}; allowed: -1, 0, 1")
         if abs(partial) < self.min_partial:
@@ -229,7 +254,7 @@ class NarmaL2:
                             f"d={self.d} is shorter than the plant's delay, or the record does "
                             "not excite it")
         self.sign = float(self.input_sign or np.sign(partial))
-        gain = np.dot(y_new, u_new) / np.dot(u_new, u_new)
+        gain = dot(y_new, u_new) / dot(u_new, u_new)
         split = split_indices(len(target), self.seed)
         rng = np.random.default_rng([self.seed, 1])
         n_params = sum(int(np.prod(s)) if s else 1 for _, s in self._shapes())
@@ -238,21 +263,23 @@ class NarmaL2:
         w = self._unpack(p0, np)
         gain = max(abs(gain) - G_MIN, 1e-3)
         w["wg2"][:] *= 0.1
-        p0[n_params - 1] = np.log(np.expm1(gain))
-        t = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in
-             (("phi", phi), ("u", uk), ("y", target))}
+        p0[n_params - 1] = math.log(math.expm1(gain))
+        train = [np.ascontiguousarray(a[split.train]) for a in (phi, uk, target)]
+        val = [np.ascontiguousarray(a[split.val]) for a in (phi, uk, target)]
+        last = {}  # the Jacobian at the point whose residual was asked for last
 
-        def residual(p, rows):
-            f, g = self._f_g(p, t["phi"][rows], torch)
-            return f + g * t["u"][rows] - t["y"][rows]
+        def residual(p):
+            r, last["jac"] = self._residual_jacobian(p, *train)
+            return r
 
-        train_rows = torch.from_numpy(split.train)
-        val_rows = torch.from_numpy(split.val)
-        jac = torch.func.jacfwd(lambda p: residual(p, train_rows))
-        result = levenberg_marquardt(lambda p: residual(p, train_rows), jac,
-                                     torch.from_numpy(p0), LMOptions(max_epochs=self.max_epochs),
-                                     val_residual_fn=lambda p: residual(p, val_rows))
-        self.params = result.params.numpy().copy()
+        def val_residual(p):
+            f, g = self._f_g(p, val[0])
+            return f + g * val[1] - val[2]
+
+        result = levenberg_marquardt(residual, lambda p: last["jac"], p0,
+                                     LMOptions(max_epochs=self.max_epochs),
+                                     val_residual_fn=val_residual)
+        self.params = result.params.copy()
         self._folded = None
         pred = self._predict_n(phi, uk)
         test, val = split.test, split.val
@@ -260,7 +287,9 @@ class NarmaL2:
         self.validation = (self._y_of(target[val]), self._y_of(pred[val]))
         ss = np.sum((target[test] - target[test].mean()) ** 2)
         scale = (self.y_limits[1] - self.y_limits[0]) / 2.0  # normalised -> plant units
+        from mjslip.reproducible import blas_kernels
         self.record = {"epochs": result.n_epochs, "best_epoch": result.best_epoch,
+                       "blas": blas_kernels(),
                        "stop_reason": result.stop_reason, "train_mse": result.train_mse,
                        "val_mse": result.val_mse, "samples": int(len(target)),
                        "history": {"train_mse": [float(v) for v in result.history.train_mse],
@@ -272,7 +301,7 @@ class NarmaL2:
         return self
 
     def _predict_n(self, phi, uk):
-        f, g = self._f_g(self.params, phi, np)
+        f, g = self._f_g(self.params, phi)
         return f + g * uk
 
     def _trained(self):

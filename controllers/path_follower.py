@@ -12,12 +12,29 @@ psi_m(s)) the front axle's offset from where the planned pose puts it,
 
 (Stanley: Hoffmann, Tomlin, Montemerlo and Thrun, 2007, with the model's feedforward), so
 a car on its planned pose steers exactly the model's angle. The model runs ``preview_s``
-ahead of the car (the steering's and the sensors' lag); k = ``gain``. Tuned on ISO 3888-2
-at 57 km/h, ISO 3888-1 at 80-88 km/h and the 18 m slalom (k = 2.5, t_p = 0.05 s): 0.05-0.2 m
-of tracking error at 0.4-0.8 g. The law before it (l kappa, the heading error at a 0.15 s
-preview point, no sideslip) tracked ISO 3888-2 at 60 km/h to 0.38 m. Through a curvature
-step (an arc joined to a straight) it overshoots the step's lateral acceleration by about
-0.1 g for a moment.
+ahead of the car (the steering's and the sensors' lag); k = ``gain``.
+
+What the driver perceives is band-limited to ``feedback_bandwidth_hz`` = 2 Hz, a human
+test driver's closed-loop steering bandwidth: manual control has little gain above about
+2 Hz (McRuer and Jex, "A review of quasi-linear pilot models", IEEE Trans. Human Factors in
+Electronics 8(3), 1967; the driver/vehicle lane-keeping crossover lies near 0.5 Hz in Hess
+and Modjtahedzadeh, "A control theoretic model of driver steering behavior", IEEE Control
+Systems Magazine 10(5), 1990). Without it the sensors' white noise went to the wheel every
+tick (0.26 deg of road-wheel angle, 3-4 deg at the steering wheel, at 100 Hz). Each
+measured signal passes a first-order low-pass at that bandwidth, dead-reckoned between
+readings with a rate the driver has, so that motion the rate explains is not delayed
+(complementary filters): the heading with the gyro's yaw rate, the offset e from the
+planned offset with the drift the heading error gives (-v sin(psi_m - psi)), the station s
+with the speed, and
+the speed itself. The heading's crossover is lower, ``heading_crossover_hz`` = 0.5 Hz: the
+gyro's rate (0.1 deg/s of noise) is the cleaner reading of the two above it, and the
+heading reading's 0.1 deg of noise, passed up to 2 Hz, swung the yaw rate by 2 % on a
+steady circle. The feedforward is the planned path's at the perceived station and
+speed. Tuned on ISO 3888-2 at 54-60 km/h, ISO 3888-1 at 80-88 km/h and both slaloms
+(k = 3.0, t_p = 0.05 s; the unfiltered law had k = 2.5): the highest passing speeds are
+the unfiltered law's to within the spread between noise seeds (README, Cone courses).
+Through a curvature step (an arc joined to a straight) it overshoots the step's lateral
+acceleration by about 0.1 g for a moment.
 Speed: the reference speed from the scenario, capped by a curvature limit
 v <= sqrt(ay_max / |kappa|) previewed over the braking distance ahead,
 tracked by ``SpeedHold``. It reads only sensors (pose from the GNSS/INS
@@ -36,6 +53,7 @@ from mjslip.controllers.open_loop import SpeedHold, floored, wheel_torques
 from mjslip.vehicle.single_track import PlannedMotion
 from mjslip.protocols.path import Path
 from mjslip.vehicle.params import VehicleParams
+from mjslip.vehicle.timing import lag_gain
 
 
 class PathFollower:
@@ -45,15 +63,17 @@ class PathFollower:
 
     def __init__(self, params: VehicleParams, control_dt_s: float, path: Path, speed_mps,
                  ay_max_g: float = 0.6, decel_mps2: float = 4.0, accel_mps2: float = 2.0,
-                 gain: float = 2.5,
+                 gain: float = 3.0,
                  preview_s: float = 0.05, coast_from_x_m: float = np.inf,
                  pedals: tuple[float, float] = (np.inf, np.inf), pose_age_s: float = 0.0,
-                 mu: float = 1.0):
+                 mu: float = 1.0, feedback_bandwidth_hz: float = 2.0,
+                 heading_crossover_hz: float = 0.5):
         """speed_mps: a number, or a function of time giving the reference speed;
         pose_age_s: how old the pose reading is on average (its latency and half its update
         period): the driver dead-reckons it forward by that much with the speed and the gyro;
         mu: the test surface's nominal friction, which a test driver knows (the feedforward's
-        tyre curves)."""
+        tyre curves); feedback_bandwidth_hz, heading_crossover_hz: what the driver perceives
+        (see the module doc)."""
         self.params = params
         self.control_dt_s = control_dt_s
         self.path = path
@@ -68,6 +88,8 @@ class PathFollower:
         self.coast_from_x_m = coast_from_x_m
         self.pedals = pedals
         self.pose_age_s = pose_age_s
+        self._feedback_gain = lag_gain(1.0 / (2.0 * np.pi * feedback_bandwidth_hz), control_dt_s)
+        self._heading_gain = lag_gain(1.0 / (2.0 * np.pi * heading_crossover_hz), control_dt_s)
         self.motion = PlannedMotion(params, mu, control_dt_s)
         self._planned = collections.deque(maxlen=64)
         self.reset()
@@ -94,24 +116,53 @@ class PathFollower:
         """Desired lateral offset from the path (left positive) and its slope d/ds."""
         return 0.0, 0.0
 
-    def steer_rad(self, x: float, y: float, yaw: float, v: float) -> float:
+    def _perceive(self, s_m: float, v: float, yaw: float, yaw_rate: float,
+                  first: bool) -> tuple[float, float, float]:
+        """The driver's station, speed and heading: the measured ones through the feedback's
+        bandwidth, the station and the heading dead-reckoned between (see the module doc)."""
+        g, dt = self._feedback_gain, self.control_dt_s
+        if first:
+            self._v, self._s, self._yaw = v, s_m, yaw
+        else:
+            self._v += g * (v - self._v)
+            predicted = self._s + self._v * dt
+            self._s = predicted + g * (s_m - predicted)
+            predicted = self._yaw + yaw_rate * dt
+            off = yaw - predicted
+            self._yaw = predicted + self._heading_gain * np.arctan2(np.sin(off), np.cos(off))
+        return self._s, self._v, self._yaw
+
+    def steer_rad(self, x: float, y: float, yaw: float, v: float,
+                  yaw_rate: float = 0.0) -> float:
         p = self.params
         first = self.s_m is None
         self.s_m, lateral = self.path.project(x, y, self.s_m)
-        ahead = self.s_m + self.preview_s * abs(v)
+        s_here, v, yaw = self._perceive(self.s_m, v, yaw, yaw_rate, first)
+        ahead = s_here + self.preview_s * abs(v)
         offset, slope = self.offset_m(ahead)
         chi = self.path.at(ahead)[2] + np.arctan(slope)
-        if first:
-            self.motion.reset(chi)
+        if first:  # a car that starts on a curve is in its steady state there
+            self.motion.reset_steady(chi, self.path.curvature_at(ahead), v)
             self._planned.clear()
+            # The planned yaw where the car is: its course there, less the same sideslip.
+            beta = chi - self.motion.yaw_rad
+            self._planned.append((s_here, self.path.at(s_here)[2] + np.arctan(
+                self.offset_m(s_here)[1]) - beta))
         planned_yaw, feedforward = self.motion.step(chi, self.path.curvature_at(ahead), v)
         # The model runs ahead by the preview; the heading is judged against its yaw here.
         self._planned.append((ahead, planned_yaw))
         stations, yaws = zip(*self._planned)
-        planned_here = float(np.interp(self.s_m, stations, yaws))
+        planned_here = float(np.interp(s_here, stations, yaws))
         heading_error = np.arctan2(np.sin(planned_here - yaw), np.cos(planned_here - yaw))
-        self.lateral_error_m = (lateral - self.offset_m(self.s_m)[0]
-                                - p.cg_to_front_axle_m * np.sin(heading_error))
+        # The perceived offset from where the plan puts the car: drifting between readings
+        # at the rate the heading error gives (the planned yaw carries the planned drift).
+        offset_error = lateral - self.offset_m(self.s_m)[0]
+        if first:
+            self._offset_error = offset_error
+        else:
+            predicted = self._offset_error - abs(v) * np.sin(heading_error) * self.control_dt_s
+            self._offset_error = predicted + self._feedback_gain * (offset_error - predicted)
+        self.lateral_error_m = self._offset_error - p.cg_to_front_axle_m * np.sin(heading_error)
         correction = np.arctan2(self.gain * self.lateral_error_m, max(abs(v), 1.0))
         # A large error is closed gently: the correction is capped (a step of
         # a lane width at speed would otherwise spin the car).
@@ -132,7 +183,7 @@ class PathFollower:
 
     def act(self, t_s: float, readings, estimates):
         v = readings["sensor_vx_mps"]
-        steer = self.steer_rad(*self.pose(readings), v)
+        steer = self.steer_rad(*self.pose(readings), v, readings["imu_yaw_rate_radps"])
         self.speed.target_mps = self.target_speed_mps(t_s, self.s_m, v)
         torque = wheel_torques(self.speed.force_n(v, self.control_dt_s), self.params, v)
         if readings["gnss_x_m"] >= self.coast_from_x_m:  # throttle released

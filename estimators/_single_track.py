@@ -11,8 +11,10 @@ equations are in ``estimators/ekf.py``'s docstring.
 ``car`` packs the car: [m, Iz, a, b, h, Fz0 front, Fz0 rear (per tyre),
 wheel radius]. A learned tyre arrives folded (``MLP.folded``): features
 [tan alpha, Fz / Fz0 (, mu)] clipped to [lo, hi], hidden ``tanh(A1 [x;
-1])``, output ``A2 [t; 1]`` = Fy / Fz; ``a1`` with zero rows means the
-tyre law.
+1])``, output ``A2 [t; 1]`` = Fy / (Fz m), the force in units of the friction m (the
+friction estimate mu with the mu feature, else ``friction``: the largest Fy / Fz it was
+trained on), held within [-1, 1]: a learned tyre never exceeds the friction by
+construction; ``a1`` with zero rows means the tyre law.
 """
 
 from __future__ import annotations
@@ -53,22 +55,25 @@ def ekf_step_for(model):
         return fy
 
     @njit
-    def tyre_forces(kappa, tan_alpha, fz, mu, fz0, tyre, a1, a2, lo, hi, has_mu, feat, hidden):
+    def tyre_forces(kappa, tan_alpha, fz, mu, fz0, tyre, a1, a2, lo, hi, friction, has_mu,
+                    feat, hidden):
         """(Fx, Fy) of one tyre: the tyre law, or the learned lateral one when a1 has rows.
 
         The learned tyre is the network's odd part, (N(alpha) - N(-alpha)) / 2: exactly no
-        force without slip, and a tyre's mirror symmetry by construction.
+        force without slip, and a tyre's mirror symmetry by construction; held within the
+        friction (module doc).
         """
         if a1.shape[0] == 0:
             return forces(kappa, tan_alpha, fz, mu, fz0, tyre)
         load = fz / fz0
         fy1 = network_force(tan_alpha, load, mu, a1, a2, lo, hi, has_mu, feat, hidden)
         fy2 = network_force(-tan_alpha, load, mu, a1, a2, lo, hi, has_mu, feat, hidden)
-        return 0.0, 0.5 * (fy1 - fy2) * fz
+        ratio = min(max(0.5 * (fy1 - fy2), -1.0), 1.0)
+        return 0.0, ratio * (mu if has_mu else friction) * fz
 
     @njit
     def single_track(vy, r, delta, vx, ax, mu, omega_f, omega_r, combined, car, tyre,
-                     a1, a2, lo, hi, has_mu, feat, hidden):
+                     a1, a2, lo, hi, friction, has_mu, feat, hidden):
         m, iz, a, b, h, fz0_f, fz0_r, radius = (car[0], car[1], car[2], car[3], car[4],
                                                 car[5], car[6], car[7])
         cos_d, sin_d = np.cos(delta), np.sin(delta)
@@ -83,10 +88,10 @@ def ekf_step_for(model):
         if combined:
             kappa_f = (omega_f * radius - vx_wheel) / max(vx_wheel, 0.5)
             kappa_r = (omega_r * radius - vx) / vx
-        fxf, fyf = tyre_forces(kappa_f, tan_f, fz_f, mu, fz0_f, tyre, a1, a2, lo, hi, has_mu,
-                               feat, hidden)
-        _, fyr = tyre_forces(kappa_r, tan_r, fz_r, mu, fz0_r, tyre, a1, a2, lo, hi, has_mu,
-                             feat, hidden)
+        fxf, fyf = tyre_forces(kappa_f, tan_f, fz_f, mu, fz0_f, tyre, a1, a2, lo, hi,
+                               friction, has_mu, feat, hidden)
+        _, fyr = tyre_forces(kappa_r, tan_r, fz_r, mu, fz0_r, tyre, a1, a2, lo, hi, friction,
+                             has_mu, feat, hidden)
         front = 2.0 * (fyf * cos_d + fxf * sin_d)
         rear = 2.0 * fyr
         ay = (front + rear) / m
@@ -94,12 +99,12 @@ def ekf_step_for(model):
 
     @njit
     def ekf_step(x, p, delta, vx, ax, ay_meas, r_meas, mu, omega_f, omega_r, combined, car,
-                 tyre_fields, q, rm, dt, hv, hr, a1, a2, lo, hi, has_mu):
+                 tyre_fields, q, rm, dt, hv, hr, a1, a2, lo, hi, friction, has_mu):
         tyre = params_type(*tyre_fields)
         feat = np.empty(5)
         hidden = np.empty(max(a1.shape[0], 1))
         vy, r = x[0], x[1]
-        args = (car, tyre, a1, a2, lo, hi, has_mu, feat, hidden)
+        args = (car, tyre, a1, a2, lo, hi, friction, has_mu, feat, hidden)
         f0, g0, ay0 = single_track(vy, r, delta, vx, ax, mu, omega_f, omega_r, combined, *args)
         f1, g1, ay1 = single_track(vy + hv, r, delta, vx, ax, mu, omega_f, omega_r, combined,
                                    *args)
@@ -150,7 +155,7 @@ def ekf_step_for(model):
 
     @njit
     def model_at(vy, r, delta, vx, ax, mu, omega_f, omega_r, combined, car, tyre_fields,
-                 a1, a2, lo, hi, has_mu):
+                 a1, a2, lo, hi, friction, has_mu):
         """(vy', r', ay) at arrays of states."""
         tyre = params_type(*tyre_fields)
         feat = np.empty(5)
@@ -160,7 +165,7 @@ def ekf_step_for(model):
         for k in range(n):
             out[k, 0], out[k, 1], out[k, 2] = single_track(
                 vy[k], r[k], delta[k], vx[k], ax[k], mu[k], omega_f[k], omega_r[k], combined,
-                car, tyre, a1, a2, lo, hi, has_mu, feat, hidden)
+                car, tyre, a1, a2, lo, hi, friction, has_mu, feat, hidden)
         return out
 
     _STEPS[model.name] = (ekf_step, model_at)

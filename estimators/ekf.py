@@ -102,14 +102,15 @@ class SingleTrackEKF(Estimator):
         self._wheel_gain = 1.0 - np.exp(-self._dt / self.WHEEL_FILTER_S)
         self._q = np.square(np.array(self.PROCESS_SIGMA, dtype=float) * self._dt)
         self._rm = np.square(np.array(self.MEASUREMENT_SIGMA, dtype=float))
-        self._set_tyre_network(np.zeros((0, 5)), np.zeros((2, 1)), np.zeros(4), np.zeros(4))
+        self._set_tyre_network(np.zeros((0, 5)), np.zeros((2, 1)), np.zeros(4), np.zeros(4), 1.0)
         self._out = np.zeros(1)
         self.reset()
 
-    def _set_tyre_network(self, a1, a2, lo, hi) -> None:
-        """A learned tyre for the compiled model (none, the tyre law: a1 without rows)."""
+    def _set_tyre_network(self, a1, a2, lo, hi, friction) -> None:
+        """A learned tyre for the compiled model (none, the tyre law: a1 without rows);
+        ``friction``: its force unit without the mu feature (``_single_track``)."""
         self._net = (np.ascontiguousarray(a1), np.ascontiguousarray(a2),
-                     np.ascontiguousarray(lo), np.ascontiguousarray(hi))
+                     np.ascontiguousarray(lo), np.ascontiguousarray(hi), float(friction))
 
     def reset(self) -> None:
         self._x = np.zeros(2)

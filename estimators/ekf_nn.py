@@ -8,9 +8,14 @@ for a real car: tyre curves are what is unknown. Here the filter keeps the
 part of the physics that is known exactly, the kinematics and rigid-body
 balance of the single-track model (``vy' = ay - r vx``, ``Iz r' = a Fyf -
 b Fyr``; mass, inertia and geometry are easy to measure), and a network
-learns the part that is not: the tyre's lateral characteristic,
+learns the part that is not: the tyre's lateral characteristic in units of the friction,
 
-    (tan alpha, Fz / Fz0, mu)  ->  Fy / Fz
+    (tan alpha, Fz / Fz0, mu)  ->  Fy / (mu Fz),
+
+held within [-1, 1], so the learned tyre never gives more than mu Fz, by construction, on
+any input (a network that was left free once gave Fy / Fz = 0.76 at mu 0.6 on another
+machine's training). Without the mu feature (``--no-mu``) the unit is the largest
+|Fy / Fz| of the training rows.
 
 A tyre's characteristic is a property of the tyre, not of the manoeuvre:
 a slalom and a 90-degree turn at the same slip angle, load and friction
@@ -54,11 +59,16 @@ from mjslip.estimators.ekf import SingleTrackEKF
 from mjslip.estimators.learning.network import MLP
 
 
+MU_FLOOR = 0.1
+"""The friction estimate is held at or above this (as the filter holds it)."""
+
+
 def tyre_rows(episodes, stride: int, with_mu: bool, min_load_n: float = 100.0):
     """(features, targets) of every wheel of every ``stride``-th tick, mirrored.
 
     Features [tan alpha, Fz / Fz0 (, sensor_mu)], target Fy / Fz, from the logged
-    ground truth (the sensor's mu: what the filter will see).
+    ground truth (the sensor's mu: what the filter will see); with the mu feature the
+    target is divided by that mu (the force in units of the friction).
     """
     feats, targets = [], []
     for ep, fz0 in episodes:
@@ -70,7 +80,10 @@ def tyre_rows(episodes, stride: int, with_mu: bool, min_load_n: float = 100.0):
             if with_mu:
                 cols.append(ep["sensor_mu"][moving])
             feats.append(np.column_stack(cols)[keep])
-            targets.append((ep[f"fy_{w}_n"][moving] / fz)[keep])
+            ratio = ep[f"fy_{w}_n"][moving] / fz
+            if with_mu:
+                ratio = ratio / np.maximum(ep["sensor_mu"][moving], MU_FLOOR)
+            targets.append(ratio[keep])
     x, y = np.concatenate(feats), np.concatenate(targets)
     mirror_x = x.copy()
     mirror_x[:, 0] *= -1.0
@@ -89,19 +102,37 @@ class LearnedTyreEKF(SingleTrackEKF):
     HIDDEN = 10
     """Hidden units of the tyre network."""
 
-    def __init__(self, context: EstimatorContext, inputs=None, hidden: int = HIDDEN,
-                 network: MLP | None = None):
+    def __init__(self, context: EstimatorContext, inputs=None, hidden: int = HIDDEN):
         super().__init__(context, inputs)
         self.hidden = int(hidden)
         self.record: dict = {}
         self.network = None
-        if network is not None:
-            self._use(network)
+        self.friction = 1.0
 
-    def _use(self, network: MLP) -> None:
+    def _use(self, network: MLP, friction: float = 1.0) -> None:
+        """The learned tyre; ``friction``: its force unit without the mu feature."""
         self.network = network
+        self.friction = float(friction)
         a1, a2 = network.folded()
-        self._set_tyre_network(a1, a2, network.x_norm.lo, network.x_norm.hi)
+        self._set_tyre_network(a1, a2, network.x_norm.lo, network.x_norm.hi, self.friction)
+
+    def lateral_force_ratio(self, tan_alpha, load, mu=1.0) -> np.ndarray:
+        """The learned Fy / Fz at slips tan(alpha), loads Fz / Fz0 and friction mu (arrays
+        or scalars): the compiled filter's tyre (the network's odd part, held within the
+        friction), in numpy."""
+        tan_alpha, load, mu = np.broadcast_arrays(*(np.asarray(v, dtype=float)
+                                                    for v in (tan_alpha, load, mu)))
+        mu = np.clip(mu, MU_FLOOR, 2.0)
+        net = self.network
+
+        def n(t):
+            cols = [t, load] + ([mu] if self._has_mu else [])
+            x = np.stack([c.ravel() for c in cols], axis=1)
+            return net.predict(np.clip(x, net.x_norm.lo, net.x_norm.hi)).ravel()
+
+        ratio = np.clip(0.5 * (n(tan_alpha) - n(-tan_alpha)), -1.0, 1.0)
+        unit = mu.ravel() if self._has_mu else self.friction
+        return (ratio * unit).reshape(tan_alpha.shape)
 
     def step(self, x: np.ndarray) -> np.ndarray:
         if self.network is None:
@@ -116,22 +147,31 @@ class LearnedTyreEKF(SingleTrackEKF):
         x, y = tyre_rows([(ep, fz0) for ep in episodes], stride, self._has_mu)
         if len(x) < 20:
             raise ValueError("too few training rows (need episodes that move)")
+        friction = 1.0 if self._has_mu else float(np.max(np.abs(y)))
         t0 = time.perf_counter()
-        result = train.fit(x, y, seed=seed, n_hidden=self.hidden, n_restarts=restarts)
-        self._use(result.model)
+        result = train.fit(x, y / friction, seed=seed, n_hidden=self.hidden,
+                           n_restarts=restarts)
+        self._use(result.model, friction)
         self.record = {"seed": seed, "restarts": restarts, "stride": stride, "rows": int(len(x)),
                        "train_time_s": time.perf_counter() - t0, **train.fit_record(result)}
         return self.record
 
     def to_arrays(self):
         arrays, meta = self.network.to_arrays()
-        return arrays, {"network": meta, "hidden": self.hidden}
+        return arrays, {"network": meta, "hidden": self.hidden, "force_unit": "friction",
+                        "friction": self.friction}
 
     @classmethod
     def from_arrays(cls, context, arrays, meta, inputs):
-        network = MLP.from_arrays(arrays, meta["state"]["network"])
+        state = meta["state"]
+        network = MLP.from_arrays(arrays, state["network"])
         n_features = 2 + ("sensor_mu" in inputs)
         if network.n_inputs != n_features or network.n_outputs != 1:
             raise ValueError(f"tyre network {network.n_inputs}-{network.n_hidden}-"
                              f"{network.n_outputs} is not {n_features}-H-1")
-        return cls(context, inputs=inputs, hidden=network.n_hidden, network=network)
+        if state.get("force_unit") != "friction":
+            raise ValueError("its tyre learned Fy / Fz without a friction bound (a model of "
+                             "an older mjslip); retrain it")
+        est = cls(context, inputs=inputs, hidden=network.n_hidden)
+        est._use(network, state["friction"])
+        return est

@@ -20,6 +20,8 @@ from mjslip.constants import GRAVITY_MPS2
 from mjslip.errors import SimulationDiverged, UserError
 
 EXIT_CHECK_FAILED, EXIT_USER_ERROR, EXIT_DIVERGED = 1, 2, 3
+EXIT_INTERRUPTED = 130
+"""128 + SIGINT: a run stopped by Ctrl-C or SIGTERM, its log up to then written."""
 EXIT_BROKEN_PIPE = 141
 """128 + SIGPIPE: what a shell reports for a program that wrote into a closed pipe."""
 
@@ -88,33 +90,89 @@ def cmd_run(args) -> int:
         check_out_dir(args.out)
     from mjslip.runs import run
     from mjslip.runs.plan import make_plan
-    if not args.video:
-        plan = make_plan(sc, args.seed, args.controller, args.estimator)
-        out_dir = Path(args.out) if args.out is not None else run.default_out_dir(plan)
-        check_out_dir(out_dir)
-        episode = run.simulate(plan)
-        info = run.summary(plan, episode)
-        run.write_run(out_dir, plan, episode, info, with_plots=not args.no_plots)
-    else:
-        out_dir, info = _run_with_video(args, sc)
+    with _sigterm_interrupts():
+        if not args.video:
+            plan = make_plan(sc, args.seed, args.controller, args.estimator)
+            out_dir = Path(args.out) if args.out is not None else run.default_out_dir(plan)
+            check_out_dir(out_dir)
+            episode, end = run.simulate_to_end(plan)
+            info = run.summary(plan, episode, end)
+            run.write_run(out_dir, plan, episode, info, with_plots=not args.no_plots)
+        else:
+            out_dir, info = _run_with_video(args, sc)
     info["out_dir"] = str(out_dir)
     if args.json:
         _print_json(info)
     else:
-        m = info["metrics"]
-        lost = (f"; LOST CONTROL at t={info['lost_control_t_s']:.2f} s"
-                if info["lost_control"] else "")
-        print(f"{sc.name}: {info['sim_time_s']:.1f} s simulated in {info['wall_time_s']:.2f} s "
-              f"({info['real_time_factor']:.0f}x real time); peak ay "
-              f"{m['peak_ay_mps2'] / GRAVITY_MPS2:.2f} g, peak |beta| "
-              f"{m['peak_abs_beta_rad']:.4f} rad{lost}")
-        course = info["protocol"].get("course_path")
-        if course is not None and "passed" in m:
-            print(f"course: {'passed' if m['passed'] else 'FAILED'}, {m['cones_hit']:.0f} cones hit,"
-                  f" tracking error {m.get('tracking_error_m', float('nan')):.3f} m, cone margin "
-                  f"{m['cone_margin_m']:+.3f} m; path {course['verdict']}")
+        print("\n".join(_run_lines(info)))
         print(f"wrote {out_dir}/" + ", ".join(sorted(p.name for p in Path(out_dir).iterdir())))
+    return _end_status(info["end"])
+
+
+def _end_status(end: dict) -> int:
+    """The exit status of a run that ended so (the run directory already written)."""
+    from mjslip.runs import run
+    if end["reason"] == run.DIVERGED:
+        print(f"mjslip: simulation diverged: {end['message']}; the log up to then is written",
+              file=sys.stderr)
+        return EXIT_DIVERGED
+    if end["reason"] == run.INTERRUPTED:
+        print("mjslip: interrupted; the log up to then is written", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return 0
+
+
+def _sigterm_interrupts():
+    """A context in which SIGTERM interrupts like Ctrl-C (the run up to then is written)."""
+    import contextlib
+    import signal
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def scope():
+        previous = signal.signal(signal.SIGTERM, interrupt)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+    return scope()
+
+
+def _run_lines(info: dict) -> list[str]:
+    """A run's console summary, in the plots' units (deg, g, km/h, m)."""
+    import math
+    from mjslip.runs import metrics
+    m = info["metrics"]
+    beta = m["peak_abs_beta_rad"]
+    beta = ("n/a" if beta is None or not math.isfinite(beta) else f"{math.degrees(beta):.2f} deg")
+    line = (f"{info['scenario']}: {info['sim_time_s']:.1f} s simulated in "
+            f"{info['wall_time_s']:.2f} s ({info['real_time_factor']:.0f}x real time); peak ay "
+            f"{m['peak_ay_mps2'] / GRAVITY_MPS2:.2f} g, peak |beta| {beta} (above "
+            f"{metrics.PEAK_BETA_SPEED_MPS * 3.6:.0f} km/h)")
+    if info["lost_control"]:
+        line += f"; LOST CONTROL at t={info['lost_control_t_s']:.2f} s"
+    if info["end"]["reason"] != "completed":
+        line += f"; ended {info['end']['reason']} at t={info['end']['t_s']:.2f} s"
+    lines = [line]
+    if m.get("stopping_distance_m") is not None and "brake_speed_mps" in m:
+        stop = m["stopping_distance_m"]
+        lines.append(
+            f"braking from {m['brake_speed_mps'] * 3.6:.1f} km/h: "
+            + (f"stopped in {stop:.1f} m, {m['stopping_time_s']:.2f} s"
+               if stop is not None and math.isfinite(stop) else "not stopped by the end")
+            + f" (ideal {m['stopping_distance_ideal_m']:.1f} m, wheels locked "
+              f"{m['stopping_distance_locked_m']:.1f} m)")
+    course = info["protocol"].get("course_path")
+    if course is not None and "passed" in m:
+        tracking = m.get("tracking_error_m")
+        tracking = ("n/a" if tracking is None or not math.isfinite(tracking)
+                    else f"{tracking:.3f} m")
+        lines.append(f"course: {'passed' if m['passed'] else 'FAILED'}, {m['cones_hit']:.0f} "
+                     f"cones hit, tracking error {tracking}, cone margin "
+                     f"{m['cone_margin_m']:+.3f} m; path {course['verdict']}")
+    return lines
 
 
 def _headless_gl() -> None:
@@ -135,9 +193,10 @@ def _run_with_video(args, sc) -> tuple[Path, dict]:
     scratch = Path(tempfile.mkdtemp(prefix=f".{probe.name}.video.", dir=probe.parent))
     try:
         video = scratch / "video.mp4"
-        plan, episode, _ = render.simulate(sc, args.seed, args.controller, args.estimator, video,
-                                           args.camera, args.fps, args.width, args.height)
-        info = run.summary(plan, episode)
+        plan, episode, _, end = render.simulate(sc, args.seed, args.controller, args.estimator,
+                                                video, args.camera, args.fps, args.width,
+                                                args.height)
+        info = run.summary(plan, episode, end)
         out_dir = Path(args.out) if args.out else run.default_out_dir(plan)
         run.write_run(out_dir, plan, episode, info, with_plots=not args.no_plots,
                       extra=lambda tmp: os.replace(video, tmp / "video.mp4"))
@@ -181,20 +240,23 @@ def cmd_render(args) -> int:
             rec = replay.render_video(args.scenario, tmp, args.camera, args.fps, args.width,
                                       args.height)
             tmp.replace(out)
-            print(f"wrote {out}: {rec.frames} frames at {rec.fps:g} fps, {args.width}x"
-                  f"{args.height} {args.camera} camera, played back from {args.scenario} "
-                  f"(rendered at {rec.frames / max(rec.render_wall_s, 1e-9):.1f} frames/s)")
+            print(f"wrote {out}: {rec.frames} frames of {rec.frame_size} px at {rec.fps:g} "
+                  f"fps ({args.camera} camera {args.width}x{args.height} + beta strip), played "
+                  f"back from {args.scenario} (rendered at "
+                  f"{rec.frames / max(rec.render_wall_s, 1e-9):.1f} frames/s)")
             return 0
-        _, episode, rec = render.simulate(sc, args.seed, args.controller, args.estimator, tmp,
-                                          args.camera, args.fps, args.width, args.height)
+        with _sigterm_interrupts():
+            _, episode, rec, end = render.simulate(sc, args.seed, args.controller,
+                                                   args.estimator, tmp, args.camera, args.fps,
+                                                   args.width, args.height)
         tmp.replace(out)
     finally:
         tmp.unlink(missing_ok=True)
-    print(f"wrote {out}: {rec.frames} frames at {rec.fps:g} fps, {args.width}x{args.height} "
-          f"{args.camera} camera with HUD + beta strip ({episode.sim_time_s:.1f} s simulated in "
-          f"{episode.wall_time_s:.1f} s, rendered at "
+    print(f"wrote {out}: {rec.frames} frames of {rec.frame_size} px at {rec.fps:g} fps "
+          f"({args.camera} camera {args.width}x{args.height} with HUD + beta strip; "
+          f"{episode.sim_time_s:.1f} s simulated in {episode.wall_time_s:.1f} s, rendered at "
           f"{rec.frames / max(rec.render_wall_s, 1e-9):.1f} frames/s)")
-    return 0
+    return _end_status(end)
 
 
 def cmd_view(args) -> int:
@@ -344,12 +406,19 @@ def cmd_estimator(args) -> int:
     if args.json:
         _print_json(result)
     else:
-        outs = list(result["summary"])
-        print(f"{'episode':44s} " + " ".join(f"{o:>22s}" for o in outs))
+        outs = list(result["rmse_units"])
+        print(f"{'episode':44s} {'vehicle':10s} {'noise':8s} "
+              + " ".join(f"{o:>22s}" for o in outs))
         for row in result["episodes"]:
-            print(f"{row['episode']:44s} " + " ".join(f"{row[o]:22.4f}" for o in outs))
-        print(f"{'median':44s} " + " ".join(f"{result['summary'][o]['median']:22.4f}" for o in outs))
-        print(f"{'worst':44s} " + " ".join(f"{result['summary'][o]['max']:22.4f}" for o in outs))
+            print(f"{row['episode']:44s} {row['vehicle']:10s} {row['noise']:8s} "
+                  + " ".join(f"{row[o]:22.4f}" for o in outs))
+        for group in result["summary"]:
+            where = f"{group['vehicle']:10s} {group['noise']:8s}"
+            for stat, label in (("median", "median"), ("max", "worst")):
+                print(f"{label + ' of ' + str(group['episodes']):44s} {where} "
+                      + " ".join(f"{group[o][stat]:22.4f}" for o in outs))
+        for row in result["skipped"]:
+            print(f"skipped {row['episode']} ({row['vehicle']}, {row['noise']}): {row['reason']}")
         print("RMSE units: " + ", ".join(f"{o} {u}" for o, u in result["rmse_units"].items()))
     return 0
 
@@ -440,6 +509,18 @@ def cmd_verdicts(args) -> int:
     return 0
 
 
+def _trial_line(t) -> str:
+    """One ``mjslip limit`` trial, as its progress line says it (``lab.limit.Trial``)."""
+    why = [f"{t.cones_hit} cone{'s' if t.cones_hit != 1 else ''}"]
+    if t.lost_control:
+        why.append("lost control")
+    if t.ended:
+        why.append(f"diverged: {t.ended}")
+    verdict = "pass" if t.passed else f"FAIL ({', '.join(why)})"
+    return (f"  {t.speed_kmh:4d} km/h {verdict}; path asks {t.path_peak_ay_g:.2f} g, tracking "
+            f"error {t.tracking_error_m:.3f} m")
+
+
 def cmd_limit(args) -> int:
     import dataclasses
     from mjslip.lab import limit
@@ -448,10 +529,7 @@ def cmd_limit(args) -> int:
         vehicles.REGISTRY.get(name)  # an unknown name fails before any run
 
     def progress(t):
-        verdict = "pass" if t.passed else (f"FAIL ({t.cones_hit} cones"
-                                           f"{', lost control' if t.lost_control else ''})")
-        print(f"  {t.speed_kmh:4d} km/h {verdict}; path asks {t.path_peak_ay_g:.2f} g, tracking "
-              f"error {t.tracking_error_m:.3f} m", file=sys.stderr, flush=True)
+        print(_trial_line(t), file=sys.stderr, flush=True)
 
     from mjslip.protocols import scenario as scenario_mod
     combos = [(name, vehicle, mu) for name in args.scenario for vehicle in args.vehicle or [None]
@@ -695,6 +773,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from mjslip import reproducible
+    reproducible.pin()  # before numpy loads: the same numbers on every machine
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
@@ -704,6 +784,9 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationDiverged as exc:
         print(f"mjslip: simulation diverged: {exc}", file=sys.stderr)
         return EXIT_DIVERGED
+    except KeyboardInterrupt:  # before a run had a row to write (its start-up, a sweep's own)
+        print("mjslip: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # The reader left (`mjslip car --json | head`): stop quietly, as a program killed by
         # SIGPIPE would, and keep Python from complaining while it flushes stdout at exit.

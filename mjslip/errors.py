@@ -13,4 +13,11 @@ def did_you_mean(name: str, candidates) -> str:
 
 
 class SimulationDiverged(RuntimeError):
-    """The simulation became non-physical; the message names time and quantity."""
+    """The simulation became non-physical; the message names time and quantity.
+
+    Raised out of ``Simulation.run``, it carries the episode up to that moment as
+    ``episode`` (an interrupted run's ``KeyboardInterrupt`` carries it too), so the run
+    that ended badly can still be logged and looked at.
+    """
+
+    episode = None

@@ -10,9 +10,13 @@ grid cases expected to pass (``expect["passed"]`` true).
 
 from __future__ import annotations
 
-import pytest
+from mjslip import reproducible
 
-import support
+reproducible.pin()  # before numpy loads, as the command line does
+
+import pytest  # noqa: E402
+
+import support  # noqa: E402
 
 
 def pytest_generate_tests(metafunc):
@@ -20,9 +24,9 @@ def pytest_generate_tests(metafunc):
     for name, keep in (("grid_run", lambda c: True),
                        ("passing_run", lambda c: bool(c.expect.get("passed")))):
         if name in metafunc.fixturenames:
-            cases = [c for c in grid if keep(c)]
-            metafunc.parametrize(name, cases, ids=[c.id for c in cases], indirect=True,
-                                 scope="module")
+            # The full verdict grid is the slow tier's (`pytest -m slow`).
+            cases = [pytest.param(c, id=c.id, marks=pytest.mark.slow) for c in grid if keep(c)]
+            metafunc.parametrize(name, cases, indirect=True, scope="module")
 
 
 @pytest.fixture(scope="module")

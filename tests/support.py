@@ -9,6 +9,7 @@ once per process (cached on disk), so the first run of a session is slower.
 
 from __future__ import annotations
 
+import json
 import dataclasses
 import functools
 
@@ -257,3 +258,14 @@ def lane_sections(x0: float, lengths, lanes) -> list[tuple]:
         out.append((x, x + length, centre, width))
         x += length
     return out
+
+
+def _not_json(name: str):
+    raise AssertionError(f"not strict JSON: a bare {name} (JSON has no NaN or Infinity)")
+
+
+def strict_json(text: str):
+    """``json.loads`` that refuses NaN and Infinity, as strict parsers do: every JSON the
+    command line writes is parsed with it."""
+    return json.loads(text, parse_constant=_not_json)
+

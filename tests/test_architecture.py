@@ -174,9 +174,6 @@ def test_declared_dependencies_match_the_imports():
         f"imported but not declared: {sorted(used - declared - optional)}"
     # imageio-ffmpeg is imageio's mp4 backend (found by imageio at run time, not imported).
     runtime_only = {"imageio-ffmpeg"}
-    if not any(name.startswith("mjslip.estimators.") and "torch" in imports_of(name)
-               for name in MODULES):
-        runtime_only.add("torch")  # declared for the estimators' training, not yet imported
     unused = declared - used - runtime_only
     assert unused == set(), f"declared but never imported: {sorted(unused)}"
 

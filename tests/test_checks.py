@@ -8,6 +8,8 @@ import pytest
 from mjslip.lab import checks
 from mjslip.vehicle.params import vehicle_params
 
+from support import strict_json
+
 
 @pytest.fixture(scope="module")
 def params():
@@ -54,10 +56,11 @@ def test_single_track_gains_against_the_closed_forms(params, speed_mps):
     assert r_gain == pytest.approx(v / L, rel=0.03)  # near neutral (drag: -2.4 % at 30 m/s)
 
 
+@pytest.mark.slow
 def test_cli_check_physics_json():
     out = subprocess.run(["mjslip", "check", "physics", "--json"], capture_output=True,
                          text=True, timeout=600)
-    report = json.loads(out.stdout)
+    report = strict_json(out.stdout)
     assert set(report) == {"vehicle", "pass", "checks"} and report["vehicle"] == "seed000"
     assert {"name", "measured", "expected", "rel_err", "pass"} <= set(report["checks"][0])
     assert out.returncode == (0 if report["pass"] else 1)

@@ -7,7 +7,6 @@ contract (exit status, stdout holding exactly one JSON object).
 
 from __future__ import annotations
 
-import json
 import subprocess
 
 import numpy as np
@@ -16,6 +15,8 @@ import pytest
 
 from mjslip import cli
 from mjslip.constants import WHEELS
+
+from support import strict_json
 
 
 def run_cli(capsys, *args: str):
@@ -113,7 +114,7 @@ def test_yaw_inertia_override_runs(tmp_path, capsys):
 def test_car_json_prints_the_seed_vehicle(capsys):
     code, stdout, err = run_cli(capsys, "car", "--json")
     assert code == 0, err
-    info = json.loads(stdout)
+    info = strict_json(stdout)
     assert info["mass_kg"] == pytest.approx(1700.0, abs=1e-6)
     assert info["cg_to_front_axle_m"] == pytest.approx(1.5, abs=1e-9)
     assert info["cg_to_rear_axle_m"] == pytest.approx(1.5, abs=1e-9)
@@ -133,7 +134,7 @@ def test_car_json_reflects_overrides(capsys):
     code, stdout, err = run_cli(capsys, "car", "--json", "--set", "mass_kg=1500",
                                 "--set", "car.track_m=1.7")
     assert code == 0, err
-    info = json.loads(stdout)
+    info = strict_json(stdout)
     assert info["mass_kg"] == pytest.approx(1500.0, abs=1e-6)
     assert info["track_m"] == pytest.approx(1.7, abs=1e-9)
 
@@ -165,7 +166,7 @@ def test_run_json_prints_exactly_one_object(json_run):
     cwd, proc = json_run
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    info = json.loads(proc.stdout)  # the whole of stdout is one JSON document
+    info = strict_json(proc.stdout)  # the whole of stdout is one JSON document
     assert isinstance(info, dict)
     assert info["out_dir"] == "tmp"
     metrics = info["metrics"]
@@ -174,7 +175,7 @@ def test_run_json_prints_exactly_one_object(json_run):
     assert 0 < metrics["peak_abs_beta_rad"] < 0.1
     assert info["ticks"] == 201 and info["sim_time_s"] == pytest.approx(2.0, abs=1e-9)
     # stdout is summary.json plus out_dir.
-    summary = json.loads((cwd / "tmp" / "summary.json").read_text())
+    summary = strict_json((cwd / "tmp" / "summary.json").read_text())
     assert set(info) - set(summary) == {"out_dir"}
     assert summary["metrics"] == info["metrics"]
     assert summary["seed"] == 0 and summary["scenario"] == "straight"
@@ -198,23 +199,35 @@ def test_run_json_log_has_the_contract_columns(json_run):
     assert not (cwd / "tmp" / "overview.png").exists()  # --no-plots
     # No estimator: no estimate columns, and the summary says none ran.
     assert "beta_hat_rad" not in table.column_names
-    summary = json.loads((cwd / "tmp" / "summary.json").read_text())
+    summary = strict_json((cwd / "tmp" / "summary.json").read_text())
     assert summary["estimator"] is None
     assert summary["controller"] == {"name": "driver", "description": summary["controller"][
         "description"], "oracle": False}
-    meta = json.loads(table.schema.metadata[b"mjslip"])
+    meta = strict_json(table.schema.metadata[b"mjslip"])
     assert meta["schema"] == summary["log_schema"] == "mjslip-log/2"
 
 
-def test_console_script_divergence_exit_status(tmp_path):
+def test_a_run_that_leaves_the_road_writes_its_log_up_to_then_and_exits_3(tmp_path):
+    """A car steered off a 3 m pad: exit 3, one line on stderr naming the cause, and the run
+    directory written all the same, its log ending where the run ended and its summary saying
+    why (the runs a slip testbed most needs to look at)."""
     proc = subprocess.run(["mjslip", "run", "straight", "--set", "road.width_m=3",
                            "--set", "steer.kind=constant", "--set", "steer.amplitude_rad=0.2",
-                           "--out", "off", "--no-plots"],
+                           "--out", "off"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 3, proc.stderr
-    assert proc.stdout == ""
-    assert "left the road" in proc.stderr and "Traceback" not in proc.stderr
-    assert list(tmp_path.iterdir()) == []
+    [line] = proc.stderr.strip().splitlines()
+    assert "diverged" in line and "left the road" in line and "Traceback" not in proc.stderr
+    assert "ended diverged" in proc.stdout
+    out = tmp_path / "off"
+    assert {"log.parquet", "summary.json", "overview.png", "wheels.png", "track.png"} <= {
+        p.name for p in out.iterdir()}
+    summary = strict_json((out / "summary.json").read_text())
+    assert summary["end"]["reason"] == "diverged"
+    assert "left the road" in summary["end"]["message"]
+    t = pq.read_table(out / "log.parquet").column("t_s").to_numpy()
+    assert 0.5 < t[-1] < summary["parameters"]["duration_s"]
+    assert summary["end"]["t_s"] == pytest.approx(t[-1]) and summary["ticks"] == len(t)
 
 
 # --- --out safety -------------------------------------------------------------------------
@@ -267,7 +280,7 @@ def test_bad_cli_argument_exits_2_with_one_line(tmp_path, capsys, argv, fragment
 def test_registry_listing_json(capsys, kind, names):
     code, stdout, err = run_cli(capsys, kind, "--json")
     assert code == 0, err
-    rows = json.loads(stdout)
+    rows = strict_json(stdout)
     assert names <= {r["name"] for r in rows}
     for row in rows:
         assert row["description"] and isinstance(row["oracle"], bool)
@@ -307,7 +320,7 @@ def test_run_with_an_estimator_logs_its_outputs(tmp_path, capsys, estimator):
                                 estimator, "--out", str(out), "--no-plots", "--json",
                                 "--set", "duration_s=8")
     assert code == 0, err
-    info = json.loads(stdout)
+    info = strict_json(stdout)
     assert info["estimator"]["name"] == estimator
     assert info["estimator"]["oracle"] == (estimator == "oracle")
     table = pq.read_table(out / "log.parquet")
@@ -338,7 +351,7 @@ def test_verdicts_json_is_the_rows_and_progress_goes_to_stderr(capsys):
     code, stdout, err = run_cli(capsys, "verdicts", "--scenario", "straight-accel-low-mu",
                                 "--json")
     assert code == 0, err
-    assert json.loads(stdout) == [{"scenario": "straight-accel-low-mu", "label": "mu0.3",
+    assert strict_json(stdout) == [{"scenario": "straight-accel-low-mu", "label": "mu0.3",
                                    "speed_kmh": 20.0, "mu": 0.3, "sets": [], "seed": 0,
                                    "lost_control": False}]
     assert err.splitlines() == ["straight-accel-low-mu mu0.3 (20 km/h, mu 0.3): in control"]

@@ -5,7 +5,6 @@ scenario printed as documented TOML, a closed pipe."""
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import tomllib
@@ -15,6 +14,8 @@ import pytest
 from mjslip import cli
 from mjslip.protocols import scenario
 from mjslip.vehicle.params import car_overrides
+
+from support import strict_json
 
 
 def _options(parser, path):
@@ -49,9 +50,9 @@ def test_a_mistyped_name_gets_the_nearest_valid_one(args, hint, capsys, tmp_path
 @pytest.mark.parametrize("vehicle", ["seed000", "bmw320i"])
 def test_car_json_has_every_set_key_under_its_own_name(vehicle, capsys):
     assert cli.main(["car", "--vehicle", vehicle, "--json"]) == 0
-    info = json.loads(capsys.readouterr().out)
+    info = strict_json(capsys.readouterr().out)
     assert cli.main(["car", "--vehicle", vehicle, "--keys", "--json"]) == 0
-    rows = json.loads(capsys.readouterr().out)
+    rows = strict_json(capsys.readouterr().out)
     keys = [r["key"].removeprefix("car.") for r in rows]
     from mjslip.vehicle import vehicles
     assert keys == list(car_overrides(vehicles.get(vehicle).tyre_model))
@@ -74,7 +75,7 @@ def test_car_json_has_every_set_key_under_its_own_name(vehicle, capsys):
                                         ("tyre_shape_factor", 1.55)])
 def test_a_set_key_reads_back_what_was_set(key, value, capsys):
     assert cli.main(["car", "--set", f"car.{key}={value}", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)[key] == pytest.approx(value, rel=1e-12)
+    assert strict_json(capsys.readouterr().out)[key] == pytest.approx(value, rel=1e-12)
 
 
 @pytest.mark.parametrize("name", sorted(scenario.registered()))

@@ -1,18 +1,19 @@
 """The trained estimators and seed 001's protocol: models on disk, the filters, the report.
 
-One quick protocol run (``mjslip experiment sideslip-protocol --quick``, about
-a minute) gives the sweeps and models most tests use. Independent references:
-the linear single-track model's steady state (closed form, ``support``), the
-car's tyre law (what the learned tyre must approximate), and the logged ground
-truth. LM against MINPACK and the 70/15/15 split are in ``test_lm.py``; step
-against predict for every registered estimator in ``test_registries.py``.
+A small sweep (three short episodes) gives the models the model-directory tests save,
+load and damage; the accuracy tests check the shipped models, trained by the README's
+commands, against the car's own tyre law and the logged ground truth. One quick protocol
+run (``mjslip experiment sideslip-protocol --quick``, about a minute) is in the slow tier:
+its report and its command lines. Independent references: the linear single-track
+model's steady state (closed form, ``support``), the car's tyre law, the logged ground
+truth. LM against MINPACK and the 70/15/15 split are in ``test_lm.py``; step against
+predict for every registered estimator in ``test_registries.py``.
 """
 
 from __future__ import annotations
 
 import io
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,7 @@ from mjslip.lab.sideslip import protocol
 from mjslip.vehicle import tyres
 from mjslip.vehicle.world import preset_params
 
-from support import single_track_model
+from support import single_track_model, strict_json
 
 
 def run_cli(capsys, *args: str):
@@ -56,9 +57,23 @@ def context():
 
 
 @pytest.fixture(scope="module")
-def data(quick):
+def protocol_data(quick):
     out, _ = quick
     return from_sweep(out / "sweeps" / "train-s0"), from_sweep(out / "sweeps" / "test-s0")
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    """A small training sweep (10 s of a slalom on two frictions, the 30 s drive that slips;
+    seed 1) and a test sweep (the S-road, 10 s): what the model-directory tests need."""
+    out = tmp_path_factory.mktemp("small")
+    for name, sweep in (("slalom-36m", "train"), ("accel-steady", "train"),
+                        ("s-road-traffic", "test")):
+        duration = 30 if name == "accel-steady" else 10  # its whole drive: it slips
+        assert cli.main(["sweep", name, "--mu", "0.6,1.0" if name == "slalom-36m" else "1.0",
+                         "--seeds", "1", "--set", f"duration_s={duration}", "--out",
+                         str(out / sweep), "--quiet"]) == 0
+    return from_sweep(out / "train"), from_sweep(out / "test")
 
 
 # --- The quick protocol's report ----------------------------------------------------------
@@ -72,6 +87,7 @@ SECTIONS = ["## Goals", "## Datasets", "## Tables I and II", "## Table III",
             "ISO 3888-2 double lane change", "ISO 3888-1 lane change", "## Figures"]
 
 
+@pytest.mark.slow
 def test_quick_protocol_report_has_every_table_and_figure(quick):
     out, tables = quick
     text = (out / "report.md").read_text()
@@ -95,10 +111,11 @@ def test_quick_protocol_report_has_every_table_and_figure(quick):
         assert isinstance(goal["value"], float) and isinstance(goal["met"], bool)
 
 
-def test_lost_control_episodes_are_left_out_and_counted(quick, data):
+@pytest.mark.slow
+def test_lost_control_episodes_are_left_out_and_counted(quick, protocol_data):
     out, tables = quick
-    train, _ = data
-    manifest = json.loads((out / "sweeps" / "train-s0" / "manifest.json").read_text())
+    train, _ = protocol_data
+    manifest = strict_json((out / "sweeps" / "train-s0" / "manifest.json").read_text())
     lost = sorted(e["id"] for e in manifest["episodes"] if e.get("lost_control"))
     assert sorted(tables["lost_control"][0]["train"]) == lost
     assert not {ep.id for ep in train.episodes} & set(lost)
@@ -111,13 +128,15 @@ def test_lost_control_episodes_are_left_out_and_counted(quick, data):
     assert row in (out / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_nn3_reaches_the_validation_r_of_the_goal(quick):
     _, tables = quick
     assert tables["training"]["NN3"]["val"]["r"]["median"] >= 0.99
 
 
-def test_manoeuvre_cut_keeps_the_manoeuvre_and_drops_the_run_up(data):
-    train, _ = data
+@pytest.mark.slow
+def test_manoeuvre_cut_keeps_the_manoeuvre_and_drops_the_run_up(protocol_data):
+    train, _ = protocol_data
     ep = next(e for e in train.episodes if e.scenario == "slalom-36m")
     cut = protocol.manoeuvre(ep)
     g = 9.80665
@@ -132,13 +151,13 @@ def test_manoeuvre_cut_keeps_the_manoeuvre_and_drops_the_run_up(data):
 
 @pytest.fixture(scope="module")
 def trained(data, context):
-    """Each trained estimator fitted on the quick training sweep (small settings)."""
+    """Each trained estimator fitted on the small training sweep (a few seconds)."""
     train, _ = data
-    nn3 = protocol.dataset(train, "NN3")
     out = {}
-    for name, options in (("mlp", {}), ("ekf-nn", {"stride": 40}), ("narx-slip", {"stride": 4})):
+    for name, options in (("mlp", {"stride": 4}), ("ekf-nn", {"stride": 40}),
+                          ("narx-slip", {"stride": 20})):
         est = estimators.REGISTRY.get(name)(context)
-        est.fit(nn3, seed=0, **options)
+        est.fit(train.episodes, seed=0, **options)
         out[name] = est
     return out
 
@@ -156,7 +175,7 @@ def test_save_load_round_trip_gives_identical_predictions(name, trained, data, c
     loaded.reset()
     steps = np.array([np.array(loaded.step(row)) for row in x])
     np.testing.assert_allclose(steps, loaded.predict(x), rtol=0, atol=1e-9)
-    meta = json.loads((tmp_path / name / "model.json").read_text())
+    meta = strict_json((tmp_path / name / "model.json").read_text())
     assert meta["schema"] == model_dir.SCHEMA and meta["estimator"] == name
     assert meta["inputs"] == list(est.inputs) and meta["outputs"] == list(est.outputs)
 
@@ -168,7 +187,7 @@ def _model(trained, tmp_path, name="mlp") -> Path:
 
 
 def _rewrite_json(path: Path, edit) -> None:
-    meta = json.loads((path / "model.json").read_text())
+    meta = strict_json((path / "model.json").read_text())
     edit(meta)
     (path / "model.json").write_text(json.dumps(meta))
 
@@ -245,7 +264,7 @@ def test_run_with_a_model_directory_logs_its_estimates(trained, tmp_path, capsys
     code, _, err = run_cli(capsys, "run", "straight", "--estimator", path, "--out", out,
                            "--set", "duration_s=3", "--no-plots")
     assert code == 0, err
-    summary = json.loads((out / "summary.json").read_text())
+    summary = strict_json((out / "summary.json").read_text())
     assert summary["estimator"]["name"] == "ekf-nn"
     assert summary["estimator"]["model"]["path"] == str(path)
     import pyarrow.parquet as pq
@@ -255,6 +274,7 @@ def test_run_with_a_model_directory_logs_its_estimates(trained, tmp_path, capsys
 
 # --- The CLI ------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_estimator_train_then_eval(quick, tmp_path, capsys):
     out, _ = quick
     sweep = out / "sweeps" / "train-s0"
@@ -263,28 +283,32 @@ def test_estimator_train_then_eval(quick, tmp_path, capsys):
                                 "slalom-36m,lane-change-iso3888-1", "--cut-manoeuvres",
                                 "--out", model, "--json")
     assert code == 0, err
-    result = json.loads(stdout)
+    result = strict_json(stdout)
     assert result["inputs"] == list(estimators.REGISTRY.get("mlp").inputs)
-    meta = json.loads((model / "model.json").read_text())
+    meta = strict_json((model / "model.json").read_text())
     manifest_sha = __import__("hashlib").sha256((sweep / "manifest.json").read_bytes()).hexdigest()
     assert meta["training"]["sweeps"][0]["manifest_sha256"] == manifest_sha
     code, stdout, err = run_cli(capsys, "estimator", "eval", model, out / "sweeps" / "test-s0",
                                 "--scenarios", "s-road-traffic", "--json")
     assert code == 0, err
-    result = json.loads(stdout)
+    result = strict_json(stdout)
     assert len(result["episodes"]) == 9
-    assert 0.0 < result["summary"]["beta_hat_rad"]["median"] < 5.0  # degrees
+    assert {(r["vehicle"], r["noise"]) for r in result["episodes"]} == {("seed000", "default")}
+    [group] = result["summary"]  # one car, one sensor set: one group
+    assert (group["vehicle"], group["noise"], group["episodes"]) == ("seed000", "default", 9)
+    assert 0.0 < group["beta_hat_rad"]["median"] < 5.0  # degrees
     # Training again into the same directory loses nothing.
     code, _, err = run_cli(capsys, "estimator", "train", "mlp", sweep, "--out", model)
     assert code == 2
     one_line(err, "exists and is not empty")
-    assert json.loads((model / "model.json").read_text()) == meta
+    assert strict_json((model / "model.json").read_text()) == meta
 
 
 @pytest.mark.parametrize("args, fragments", [
     (["train", "kinematic"], ["not trained", "mlp"]),
     (["train", "mlpp"], ["unknown estimator", "did you mean 'mlp'"]),
 ])
+@pytest.mark.slow
 def test_estimator_train_refusals(args, fragments, quick, tmp_path, capsys):
     out, _ = quick
     code, _, err = run_cli(capsys, "estimator", *args, out / "sweeps" / "train-s0",
@@ -315,36 +339,51 @@ def test_ekf_settles_on_the_single_track_steady_state(speed_mps, context):
     assert beta == pytest.approx(np.arctan2(vy, speed_mps), rel=0.02)
 
 
-def test_learned_tyre_approximates_the_tyre_law(trained, context):
-    """ekf-nn's tyre, learned from the logged wheel forces, against the law the car obeys."""
-    est = trained["ekf-nn"]
+def test_learned_tyre_approximates_the_tyre_law(context):
+    """The shipped ekf-nn's tyre, learned from the logged wheel forces, against the law the
+    car obeys."""
+    est = estimators.make("ekf-nn", context)
     p = context.params
     law = tyres.get(p.tyre_model)
     fz0 = p.static_load_n[0]
-    net = est.network
     for mu in (0.6, 1.0):
         for tan_alpha in (0.01, 0.03, 0.06, 0.1):
-            x = np.array([[tan_alpha, 1.0, mu], [-tan_alpha, 1.0, mu]])
-            y = net.predict(np.clip(x, net.x_norm.lo, net.x_norm.hi))
-            learned = 0.5 * (y[0] - y[1])
+            learned = float(est.lateral_force_ratio(tan_alpha, 1.0, mu))
             truth = law.forces(0.0, tan_alpha, fz0, mu, fz0, p.tyre)[1] / fz0
             assert learned == pytest.approx(truth, abs=0.05), (mu, tan_alpha)
 
 
-def test_narx_slip_tracks_the_true_slip_ratio(trained, data):
+@pytest.mark.parametrize("which", ["shipped", "small"])
+def test_the_learned_tyre_never_exceeds_the_friction(which, trained, context):
+    """|Fy| <= mu Fz on every input, inside the training range and far outside it (slip
+    angles to 60 deg, loads from 0 to 4 static, mu from 0.1 to 1.2), by construction: for
+    the shipped tyre and for one learned from three short episodes (which has not seen most
+    of that range), and in the compiled filter as in numpy."""
+    est = estimators.make("ekf-nn", context) if which == "shipped" else trained["ekf-nn"]
+    tan_alpha, load, mu = np.meshgrid(np.tan(np.radians(np.linspace(-60, 60, 61))),
+                                      np.linspace(0.0, 4.0, 9), np.linspace(0.1, 1.2, 12))
+    ratio = est.lateral_force_ratio(tan_alpha, load, mu)
+    assert np.all(np.abs(ratio) <= mu + 1e-12)
+    # It is a tyre, not a bound at zero (the small one saw little slip: a flatter tyre).
+    assert np.abs(ratio).max() > (0.5 if which == "shipped" else 0.2) * mu.max()
+
+
+def test_narx_slip_tracks_the_true_slip_ratio(data, context):
+    """The shipped narx-slip on a drive that slips, with sensor noise it was not trained on
+    (seed 1; its training sweeps are seed 0's)."""
     train, _ = data
-    est = trained["narx-slip"]
+    est = estimators.make("narx-slip", context)
     ep = next(e for e in train.episodes if e.scenario == "accel-steady")
     pred = est.predict(estimators.inputs_of(ep.columns, est.inputs))
     truth = np.column_stack([ep[f"slip_ratio_{w}"] for w in WHEELS])
     moving = ep["vx_mps"] > 5.0
-    assert np.sqrt(np.mean((pred[moving] - truth[moving]) ** 2)) < 0.01
-    assert abs(truth[moving]).max() > 0.005  # the episode does slip
+    assert abs(truth[moving]).max() > 0.004  # the drive slips (up to 0.5 %: a gentle one)
+    assert np.sqrt(np.mean((pred[moving] - truth[moving]) ** 2)) < 0.002
 
 
 def test_the_shipped_models_load_and_describe_themselves(context, capsys):
     code, stdout, _ = run_cli(capsys, "estimators", "--json")
-    rows = {r["name"]: r for r in json.loads(stdout)}
+    rows = {r["name"]: r for r in strict_json(stdout)}
     for name in ("mlp", "ekf-nn", "narx-slip"):
         assert rows[name]["trainable"]
         est = estimators.make(name, context)

@@ -20,6 +20,8 @@ from scipy.optimize import least_squares
 
 from mjslip.estimators.learning import lm, network, train as training
 
+from support import strict_json
+
 NOISE_SIGMA = 0.05
 
 
@@ -40,12 +42,6 @@ def fitted():
     """The 5-10-1 network fitted on 20 000 samples (about a second)."""
     x, y = smooth5_data(20_000, seed=7)
     return x, y, training.fit(x, y, seed=0)
-
-
-def as_torch_fns(residual, jacobian):
-    """numpy residual/Jacobian functions -> the torch interface of lm.py."""
-    return (lambda p: torch.from_numpy(residual(p.numpy())),
-            lambda p: torch.from_numpy(jacobian(p.numpy())))
 
 
 def minpack(residual, jacobian, p0):
@@ -92,9 +88,9 @@ def _rational():
 def test_lm_matches_minpack_on_curve_fits(problem):
     residual, jacobian, p0 = problem()
     ref = minpack(residual, jacobian, p0)
-    res = lm.levenberg_marquardt(*as_torch_fns(residual, jacobian), p0, lm.LMOptions(min_grad=0.0))
+    res = lm.levenberg_marquardt(residual, jacobian, p0, lm.LMOptions(min_grad=0.0))
     cost = 0.5 * ref.fun.size * res.train_mse  # MINPACK's cost: 0.5 sum r^2
-    np.testing.assert_allclose(res.params.numpy(), ref.x, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(res.params, ref.x, rtol=1e-6, atol=1e-9)
     assert abs(cost - ref.cost) <= 1e-6 * ref.cost
     assert res.stop_reason == "mu_max"  # converged: no step lowers the MSE any more
 
@@ -106,21 +102,20 @@ def test_lm_matches_minpack_on_tiny_network():
     p_true = network.pack(np.array([[2.0, -1.0], [0.5, 2.5], [-2.0, -1.5]]), np.array([0.5, -0.5, 0.2]),
                       np.array([[1.5, -2.0, 1.0]]), np.array([0.3]))
     # Residuals are prediction - target: with target 0, the prediction.
-    clean = training.LeastSquaresProblem(x, np.zeros((200, 1)), 3).residuals(torch.from_numpy(p_true)).numpy()
+    clean = training.LeastSquaresProblem(x, np.zeros((200, 1)), 3).residuals(p_true)
     y = clean + 0.02 * rng.standard_normal(200)
     problem = training.LeastSquaresProblem(x, y[:, None], 3)
     p0 = p_true + 0.3 * np.random.default_rng(1).standard_normal(p_true.size)
 
-    ref = minpack(lambda p: problem.residuals(torch.from_numpy(p)).numpy(),
-                  lambda p: problem.jacobian(torch.from_numpy(p)).numpy().copy(), p0)
+    ref = minpack(problem.residuals, lambda p: problem.jacobian(p).copy(), p0)
     res = lm.levenberg_marquardt(problem.residuals, problem.jacobian, p0, lm.LMOptions(min_grad=0.0))
-    np.testing.assert_allclose(res.params.numpy(), ref.x, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(res.params, ref.x, rtol=1e-5, atol=1e-6)
     assert abs(0.5 * 200 * res.train_mse - ref.cost) <= 1e-6 * ref.cost
 
 
 def test_lm_history_and_mu_schedule():
     residual, jacobian, p0 = _exponential()
-    res = lm.levenberg_marquardt(*as_torch_fns(residual, jacobian), p0, lm.LMOptions(max_epochs=5))
+    res = lm.levenberg_marquardt(residual, jacobian, p0, lm.LMOptions(max_epochs=5))
     h = res.history.as_arrays()
     assert res.n_epochs == 5 and res.stop_reason == "max_epochs"
     assert all(len(v) == 6 for v in h.values())  # entry 0: the initial parameters
@@ -132,7 +127,7 @@ def test_lm_history_and_mu_schedule():
 
 def test_lm_stops_on_min_gradient():
     residual, jacobian, p0 = _exponential()
-    res = lm.levenberg_marquardt(*as_torch_fns(residual, jacobian), p0, lm.LMOptions(min_grad=1e-3))
+    res = lm.levenberg_marquardt(residual, jacobian, p0, lm.LMOptions(min_grad=1e-3))
     assert res.stop_reason == "min_grad"
     assert 0 < res.n_epochs < 1000
 
@@ -140,10 +135,10 @@ def test_lm_stops_on_min_gradient():
 def test_lm_rejects_non_descent_and_raises_mu():
     """A non-positive-definite J^T J + mu I (NaN Jacobian) is refused until mu passes mu_max."""
     residual, _, p0 = _exponential()
-    nan_jac = lambda p: torch.full((60, 3), float("nan"), dtype=torch.float64)
-    res = lm.levenberg_marquardt(lambda p: torch.from_numpy(residual(p.numpy())), nan_jac, p0)
+    nan_jac = lambda p: np.full((60, 3), np.nan)
+    res = lm.levenberg_marquardt(residual, nan_jac, p0)
     assert res.stop_reason == "mu_max" and res.n_epochs == 0
-    np.testing.assert_array_equal(res.params.numpy(), p0)
+    np.testing.assert_array_equal(res.params, p0)
 
 
 # --------------------------------------------------------------------------
@@ -171,9 +166,9 @@ def test_analytic_jacobian_matches_autograd(n_outputs):
         return (y - y_t).T.reshape(-1)  # output-major
 
     jac_ref = torch.autograd.functional.jacobian(residuals_reference, p).numpy()
-    jac = problem.jacobian(p).numpy()
+    jac = problem.jacobian(params)
     assert jac.shape == (n * n_outputs, network.n_params(n_in, n_h, n_outputs))
-    np.testing.assert_allclose(problem.residuals(p).numpy(), residuals_reference(p).numpy(),
+    np.testing.assert_allclose(problem.residuals(params), residuals_reference(p).numpy(),
                                rtol=0, atol=1e-13)
     assert np.abs(jac - jac_ref).max() <= 1e-6 * np.abs(jac_ref).max()
     np.testing.assert_allclose(jac, jac_ref, rtol=1e-6, atol=1e-12)
@@ -289,7 +284,7 @@ def test_arrays_round_trip_gives_identical_predictions(fitted, tmp_path):
     path = tmp_path / "net.npz"
     np.savez(path, **arrays, meta=json.dumps(meta))
     with np.load(path, allow_pickle=False) as f:
-        loaded = network.MLP.from_arrays(f, json.loads(str(f["meta"])))
+        loaded = network.MLP.from_arrays(f, strict_json(str(f["meta"])))
     np.testing.assert_array_equal(loaded.predict(x), result.model.predict(x))
     assert meta["architecture"]["n_hidden"] == 10 and meta["normalisation"]["kind"] == "mapminmax"
     bad = dict(meta, format_version=99)

@@ -3,7 +3,6 @@ sweep manifest and ``mjslip.data.load``."""
 
 from __future__ import annotations
 
-import json
 import types
 import warnings
 
@@ -13,6 +12,8 @@ import pytest
 from mjslip import cli, data
 from mjslip.protocols.path import Path, Segment
 from mjslip.runs import metrics as metrics_mod
+
+from support import strict_json
 
 STRAIGHT = types.SimpleNamespace(reference_path=Path.from_segments([Segment("straight", 500.0)]))
 
@@ -66,7 +67,7 @@ def test_console_line_and_summary_say_so(tmp_path, capsys):
     assert code == 0
     line = capsys.readouterr().out.splitlines()[0]
     assert "LOST CONTROL at t=" in line
-    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    summary = strict_json((tmp_path / "r" / "summary.json").read_text())
     assert summary["lost_control"] is True and summary["lost_control_t_s"] > 0
 
 
@@ -82,9 +83,9 @@ def test_sweep_manifest_and_data_load_leave_them_out(tmp_path, capsys):
     with pytest.warns(UserWarning, match="left out 1 episode"):
         kept = data.load(out, drop_lost_control=True)
     assert set(kept.column("episode").to_pylist()) == {entries[60.0]["id"]}
-    assert json.loads(kept.schema.metadata[b"mjslip.left_out"]) == {"lost_control": 1}
+    assert strict_json(kept.schema.metadata[b"mjslip.left_out"]) == {"lost_control": 1}
     assert kept.num_rows == everything.num_rows - entries[80.0]["ticks"]
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # nothing left out: no warning
-        assert json.loads(data.load(out).schema.metadata[b"mjslip.left_out"]) == {
+        assert strict_json(data.load(out).schema.metadata[b"mjslip.left_out"]) == {
             "lost_control": 0}

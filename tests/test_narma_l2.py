@@ -158,3 +158,26 @@ def test_bad_data_is_one_clear_error():
         ctl.fit(u, y_nan)
     with pytest.raises(UserError, match="not identified"):
         ctl.control([0.0, 0.0], [0.0], 0.1)
+
+
+def test_the_written_out_jacobian_is_the_residuals_derivative():
+    """The identification's Jacobian (f and g networks, g through a softplus) against central
+    differences of the residual f + g u - y, at random weights and data."""
+    model = NarmaL2(n_y=2, n_u=1, n_w=1, hidden=3, w_limits=((0.0, 1.0),))
+    model.sign = -1.0
+    rng = np.random.default_rng(5)
+    n_params = sum(int(np.prod(s)) if s else 1 for _, s in model._shapes())
+    p = rng.normal(0.0, 0.7, n_params)
+    phi = rng.uniform(-1.0, 1.0, (40, model.n_inputs))
+    u, y = rng.uniform(-1.0, 1.0, 40), rng.uniform(-1.0, 1.0, 40)
+    r, jac = model._residual_jacobian(p, phi, u, y)
+    f, g = model._f_g(p, phi)
+    np.testing.assert_allclose(r, f + g * u - y, rtol=0, atol=1e-15)
+    h = 1e-6
+    numeric = np.empty_like(jac)
+    for i in range(n_params):
+        step = np.zeros(n_params)
+        step[i] = h
+        up, down = model._f_g(p + step, phi), model._f_g(p - step, phi)
+        numeric[:, i] = ((up[0] + up[1] * u) - (down[0] + down[1] * u)) / (2 * h)
+    np.testing.assert_allclose(jac, numeric, rtol=1e-6, atol=1e-8)

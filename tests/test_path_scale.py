@@ -1,17 +1,18 @@
-"""Memory and time linear in the length of the road and the run (issue 12, item 6): the
-self-crossing check on a hand-made path, and a 100 km road and a 1200 s run under 1 GB of
-peak resident memory, measured in a subprocess (its ``VmHWM``)."""
+"""Memory and time linear in the length of the road and the run: the self-crossing check on
+a hand-made path, a 100 km road under 1 GB of peak resident memory, and a run's memory
+growing by its log alone (two short runs' peaks: a slope, not one long run), measured in a
+subprocess (its ``VmHWM``)."""
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from mjslip.protocols.path import Path
+
+from support import strict_json
 
 PEAK_RSS_LIMIT_MB = 1024.0
 
@@ -44,7 +45,7 @@ def peak_rss_mb(code: str) -> dict:
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return strict_json(out.stdout.strip().splitlines()[-1])
 
 
 def test_a_100_km_road_is_checked_within_the_memory_bound(tmp_path):
@@ -56,19 +57,30 @@ def test_a_100_km_road_is_checked_within_the_memory_bound(tmp_path):
     assert result["rss_mb"] < PEAK_RSS_LIMIT_MB
 
 
-@pytest.mark.parametrize("duration_s", [1200.0])
-def test_a_long_run_completes_within_the_memory_bound(duration_s):
+def _run_peak_mb(duration_s: float) -> float:
     # Path following: driven open loop, `straight` drifts off its road in about 130 s at
     # 100 km/h (a verdict, "left the road"), not a memory question.
-    result = peak_rss_mb(
+    return peak_rss_mb(
         "from mjslip.protocols.scenario import load\n"
         "from mjslip.runs.plan import make_plan\n"
         "from mjslip.runs import run\n"
         f"plan = make_plan(load('straight', speed_kmh=100.0, sets=['duration_s={duration_s}', "
         "'reference.kind=path']))\n"
         "episode = run.simulate(plan)\n"
-        f"assert abs(episode.sim_time_s - {duration_s}) < 0.02\n")
-    assert result["rss_mb"] < PEAK_RSS_LIMIT_MB
+        f"assert abs(episode.sim_time_s - {duration_s}) < 0.02\n")["rss_mb"]
+
+
+def test_a_runs_memory_grows_by_its_log_alone():
+    """Peak memory of a 20 s and a 100 s run: the growth per simulated second is the log's
+    and the playback poses' (71 columns and 17 positions, float64, 100 rows a second: 0.07
+    MB/s), within a factor of three, so a 1200 s run stays far inside the bound."""
+    from mjslip.sim.layout import LogLayout
+    short, long = 20.0, 100.0
+    low, high = _run_peak_mb(short), _run_peak_mb(long)
+    per_second = (len(LogLayout().columns) + 17) * 8 * 100 / 2 ** 20
+    slope = (high - low) / (long - short)
+    assert 0.0 <= slope < 3.0 * per_second, (low, high, slope, per_second)
+    assert low + slope * (1200.0 - short) < PEAK_RSS_LIMIT_MB
 
 
 def test_a_seed_range_or_grid_beyond_the_documented_maximum_is_refused_before_allocating(

@@ -3,9 +3,11 @@ stderr, the result alone on stdout."""
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
+
+import pytest
+from support import strict_json
 
 MJSLIP = [sys.executable, "-m", "mjslip.cli"]
 
@@ -31,9 +33,10 @@ def test_quiet_keeps_only_the_summary_line(tmp_path):
         f"{tmp_path / 's'}"]
 
 
+@pytest.mark.slow
 def test_check_physics_reports_progress_on_stderr_and_json_alone_on_stdout():
     done = subprocess.run(MJSLIP + ["check", "physics", "--json"], capture_output=True,
                           text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "running tyre rig checks ..." in done.stderr.splitlines()
-    assert json.loads(done.stdout)["pass"] is True
+    assert strict_json(done.stdout)["pass"] is True

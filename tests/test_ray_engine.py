@@ -4,7 +4,6 @@ and without Ray installed is a one-line error naming the extra."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -13,15 +12,18 @@ import time
 from pathlib import Path
 
 import pytest
+from support import strict_json
 
 from mjslip import cli, data
+
+pytestmark = pytest.mark.slow  # Ray: a local instance and its workers
 
 GRID = ["straight", "--speeds", "40,50,60,70", "--seeds", "0,1", "--set", "duration_s=1"]
 
 
 def entries(out: Path) -> dict[str, dict]:
     return {e["id"]: {k: v for k, v in e.items() if k != "wall_time_s"}
-            for e in json.loads((out / "manifest.json").read_text())["episodes"]}
+            for e in strict_json((out / "manifest.json").read_text())["episodes"]}
 
 
 def test_ray_gives_the_local_engines_files_byte_for_byte(tmp_path, capsys):
@@ -106,7 +108,7 @@ def test_a_killed_ray_worker_costs_no_episode(tmp_path):
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
     assert "6 ok" in err and "0 errors" in err, err
-    ids = [e["id"] for e in json.loads((out / "manifest.json").read_text())["episodes"]]
+    ids = [e["id"] for e in strict_json((out / "manifest.json").read_text())["episodes"]]
     assert len(ids) == 6 == len(set(ids))
     table = data.load(out, columns=["t_s"])  # every file matches its checksum
     assert sorted(set(table.column("episode").to_pylist())) == sorted(ids)

@@ -272,6 +272,7 @@ def test_tyre_forces_vanish_without_slip_or_load_and_saturate(name):
         assert np.sign(fy) == np.sign(tan_alpha) or tan_alpha == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", TYRE_MODELS)
 def test_tyre_step_is_vectorised_over_cars_and_wheels(name):
     """step on (cars, wheels) arrays equals step per wheel on scalars (same state advance)."""

@@ -10,7 +10,6 @@ GL: they are numpy and MjSpec work); the viewer in a real X window is
 from __future__ import annotations
 
 import io
-import json
 import os
 import re
 import subprocess
@@ -27,6 +26,8 @@ from mjslip.protocols import scenario as scenario_mod
 from mjslip.runs import logs
 from mjslip.runs import run as run_mod
 from mjslip.runs.plan import make_plan
+
+from support import strict_json
 
 WIDTH, HEIGHT = 320, 240
 
@@ -64,6 +65,11 @@ def test_render_decodes_to_the_expected_frames(slalom_video):
     assert frames.shape[0] == 31
     # The camera image, then the beta panel (half as wide) to its right.
     assert frames.shape[1:] == (HEIGHT, WIDTH + WIDTH // 2, 3)
+
+
+def test_render_reports_the_frame_size_of_the_file_it_wrote(slalom_video):
+    _, frames, proc = slalom_video
+    assert f"{frames.shape[0]} frames of {frames.shape[2]}x{frames.shape[1]} px" in proc.stdout
 
 
 def test_render_frames_change_and_show_the_car(slalom_video):
@@ -285,14 +291,14 @@ def test_run_video_adds_video_and_leaves_the_run_unchanged(tmp_path):
     proc = _mjslip("run", "s-road-traffic", "--set", "duration_s=0.5", "--video", "--no-plots",
                    "--width", str(WIDTH), "--height", str(HEIGHT), "--out", str(out), "--json")
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout)["out_dir"] == str(out)
+    assert strict_json(proc.stdout)["out_dir"] == str(out)
     assert sorted(p.name for p in out.iterdir()) == ["log.parquet", "replay.npz",
                                                      "scenario.toml", "summary.json",
                                                      "video.mp4"]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp dirs left
     assert iio.imread(out / "video.mp4").shape[0] == 17  # every 3 ticks of 51
     # The real-time factor is the simulation's alone (rendering is far slower than it).
-    summary = json.loads((out / "summary.json").read_text())
+    summary = strict_json((out / "summary.json").read_text())
     assert summary["real_time_factor"] == pytest.approx(summary["sim_time_s"]
                                                         / summary["wall_time_s"])
     assert summary["real_time_factor"] > 2.0
@@ -313,6 +319,7 @@ def test_view_without_display_exits_2_with_one_line():
     assert proc.stdout == ""
 
 
+@pytest.mark.slow
 def test_bench_reports_the_video_frame_rate():
     from mjslip.lab import bench
     result = bench.video_fps(width=160, height=128, duration_s=2.0)

@@ -19,6 +19,8 @@ from mjslip.protocols import scenario
 from mjslip.runs import run
 from mjslip.runs.plan import make_plan
 
+from support import strict_json
+
 SETS = ["duration_s=2", "traffic.0.start_s_m=25"]
 
 # Rendering needs its GL backend chosen before mujoco is imported: the frames are compared
@@ -48,7 +50,7 @@ render.VideoRecorder.__init__ = init
 
 out = Path(sys.argv[1])
 sc = scenario.load("s-road-traffic", sets=json.loads(sys.argv[2]))
-plan, episode, _ = render.simulate(sc, 3, "driver", None, out / "live.mp4", progress=False)
+plan, episode, _, _ = render.simulate(sc, 3, "driver", None, out / "live.mp4", progress=False)
 run.write_run(out / "run", plan, episode, run.summary(plan, episode), with_plots=False)
 recorder = replay.render_video(out / "run", out / "again.mp4", progress=False)
 live, played = sinks[0].frames, sinks[1].frames
@@ -66,11 +68,12 @@ def _headless() -> dict:
     return env
 
 
+@pytest.mark.slow
 def test_every_played_back_frame_is_the_live_frame(tmp_path):
     done = subprocess.run([sys.executable, "-c", FRAMES, str(tmp_path), json.dumps(SETS)],
                           capture_output=True, text=True, env=_headless(), timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
-    got = json.loads(done.stdout.strip().splitlines()[-1])
+    got = strict_json(done.stdout.strip().splitlines()[-1])
     assert got["live"] == got["played"] == got["recorded"] == 67
     assert got["differing"] == []
     assert got["first_to_last"] > 5  # not vacuous: the frames change along the run

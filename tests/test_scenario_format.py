@@ -11,7 +11,6 @@ Loading only: nothing here simulates.
 from __future__ import annotations
 
 import dataclasses
-import json
 import shutil
 import subprocess
 import sys
@@ -21,6 +20,8 @@ import pytest
 from mjslip import cli
 from mjslip.protocols import scenario as scenario_mod
 from mjslip.errors import UserError
+
+from support import strict_json
 
 REGISTERED = (
     "accel-steady", "double-lane-change", "lane-change-iso3888-1", "mu-step",
@@ -358,7 +359,7 @@ def test_every_registered_scenario_loads():
 def test_scenarios_json_lists_all(capsys):
     assert cli.main(["scenarios", "--json"]) == 0
     out = capsys.readouterr().out
-    rows = json.loads(out)
+    rows = strict_json(out)
     names = [row["name"] for row in rows]
     assert len(names) == len(REGISTERED) and sorted(names) == sorted(REGISTERED)
     for row in rows:

@@ -4,7 +4,6 @@ loop on the car (estimates only unless the oracle is named)."""
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pytest
@@ -16,6 +15,8 @@ from mjslip.errors import UserError
 from mjslip.protocols.scenario import load
 from mjslip.runs import metrics, run
 from mjslip.runs.plan import make_plan
+
+from support import strict_json
 
 
 def scheduled_plant(n, seed=0):
@@ -108,7 +109,7 @@ def test_controller_identify_refuses_unknown_loops_and_eval_prints_scores(tmp_pa
                  str(tmp_path / "m"), "--loops", "steer"]) == 2
     assert "--loops: unknown steer; allowed: traction, braking, yaw" in capsys.readouterr().err
     assert main(["controller", "eval", "pid", "straight-accel-low-mu", "--json"]) == 0
-    result = json.loads(capsys.readouterr().out)
+    result = strict_json(capsys.readouterr().out)
     assert result["estimator"] == "narx-slip"
     assert result["summary"][0]["slip_rms_error"]["median"] < 0.2
 
@@ -151,6 +152,7 @@ def test_held_input_form_controls_a_plant_whose_plain_inverse_is_unstable():
     assert np.mean(np.abs(np.diff(u_h)) > 1.0) < 0.05
 
 
+@pytest.mark.slow
 def test_quick_experiment_writes_every_table_and_figure(tmp_path):
     from mjslip.lab.slip_control import experiment
     tables = experiment.run_experiment(tmp_path, quick=True, workers=1)

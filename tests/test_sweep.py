@@ -10,7 +10,6 @@ to count how many episodes a resumed sweep computes.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
 import subprocess
@@ -27,7 +26,7 @@ from mjslip.protocols import scenario
 from mjslip.runs import run as run_mod
 from mjslip.runs.plan import make_plan
 from mjslip.runs.sweep.manifest import sha256_file
-from support import NARROW_TOML
+from support import NARROW_TOML, strict_json
 
 SHORT = ("--set", "duration_s=1")
 
@@ -42,7 +41,7 @@ def sweep_cli(capsys, *args: str):
 def sweep_json(capsys, *args: str) -> dict:
     code, out, err = sweep_cli(capsys, *args, "--json")
     assert code == 0, err
-    return json.loads(out)
+    return strict_json(out)
 
 
 def files_state(out_dir: Path) -> dict[str, tuple[int, str]]:
@@ -112,7 +111,7 @@ def test_grid_gives_one_checked_file_and_entry_per_episode(base_sweep):
         assert set(e["metrics"]) >= {"peak_ay_mps2", "mean_speed_mps"}
         table = pq.read_table(base_sweep / e["file"])
         assert table.num_rows == e["ticks"] == 101
-        meta = json.loads(table.schema.metadata[b"mjslip"])
+        meta = strict_json(table.schema.metadata[b"mjslip"])
         assert meta["seed"] == e["parameters"]["seed"]
         assert meta["parameters"]["speed_kmh"] == e["parameters"]["speed_kmh"]
         # The file holds the simulation's own columns.
@@ -124,7 +123,7 @@ def test_summary_line_and_json(tmp_path, capsys):
     code, stdout, err = sweep_cli(capsys, "straight", "--speeds", "60", "--mu", "1.0", *SHORT,
                                   "--out", str(out), "--json")
     assert code == 0
-    summary = json.loads(stdout)  # stdout is exactly one JSON object
+    summary = strict_json(stdout)  # stdout is exactly one JSON object
     assert summary["ok"] == 1 and summary["errors"] == 0 and summary["ran"] == 1
     assert "1 ok (0 lost control), 0 errors" in err.strip().splitlines()[-1]
 
@@ -187,7 +186,7 @@ def _wait_for_entries(out: Path, proc: subprocess.Popen, count: int, timeout_s: 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         try:
-            entries = json.loads((out / "manifest.json").read_text())["episodes"]
+            entries = strict_json((out / "manifest.json").read_text())["episodes"]
         except (FileNotFoundError, json.JSONDecodeError, KeyError):
             entries = []
         if len(entries) >= count:
@@ -204,6 +203,7 @@ SPEEDS_10 = "40,45,50,55,60,65,70,75,80,85"
 
 @pytest.mark.parametrize("how, workers", [("kill", 1), ("ctrl-c", 2)],
                          ids=["sigkill-serial", "sigint-2-workers"])
+@pytest.mark.slow
 def test_interrupted_sweep_resumes_without_redoing_finished(tmp_path, capsys, simulate_calls,
                                                              how, workers):
     out = tmp_path / "s"
@@ -249,7 +249,7 @@ def test_a_failing_episode_is_recorded_and_the_others_complete(tmp_path, capsys)
                                   "--mu", "1.0", "--seeds", "0,1", "--out", str(out), "--json")
     assert code == 0, err
     assert "2 ok (0 lost control), 2 errors" in err.strip().splitlines()[-1]
-    summary = json.loads(stdout)
+    summary = strict_json(stdout)
     assert (summary["ok"], summary["errors"]) == (2, 2)
     m = assert_consistent(out)
     by_scenario = {}
@@ -376,7 +376,7 @@ def test_data_load_rejects_a_tampered_file(base_sweep, tmp_path):
 def _rewrite_schema(path: Path, schema: str | None) -> None:
     """Store the log again with its ``mjslip`` metadata's schema replaced (None: removed)."""
     table = pq.read_table(path)
-    meta = json.loads(table.schema.metadata[b"mjslip"])
+    meta = strict_json(table.schema.metadata[b"mjslip"])
     meta.pop("schema", None)
     if schema is not None:
         meta["schema"] = schema
@@ -386,7 +386,7 @@ def _rewrite_schema(path: Path, schema: str | None) -> None:
 def _reseal(out_dir: Path, entry_id: str) -> None:
     """Make the manifest's checksum match the edited file (as if the sweep had written it)."""
     path = out_dir / "manifest.json"
-    m = json.loads(path.read_text())
+    m = strict_json(path.read_text())
     for e in m["episodes"]:
         if e["id"] == entry_id:
             e["sha256"] = sha256_file(out_dir / e["file"])
@@ -398,7 +398,7 @@ def test_data_load_knows_the_log_schemas(base_sweep, tmp_path):
     one is version 1) and refuses others, naming the file and the version."""
     copy = tmp_path / "copy"
     shutil.copytree(base_sweep, copy)
-    meta = json.loads(pq.read_table(copy / data.manifest(copy)["episodes"][0]["file"])
+    meta = strict_json(pq.read_table(copy / data.manifest(copy)["episodes"][0]["file"])
                       .schema.metadata[b"mjslip"])
     assert meta["schema"] == "mjslip-log/2"
     entry = data.manifest(copy)["episodes"][1]

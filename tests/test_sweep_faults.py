@@ -3,7 +3,6 @@ parent alone and records it, workers die with it, SIGTERM is handled like Ctrl-C
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -11,7 +10,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+from support import strict_json
+
 from mjslip import data
+
+pytestmark = pytest.mark.slow  # fault injection: processes killed mid-sweep
 
 COMMAND = [sys.executable, "-m", "mjslip.cli", "sweep", "straight", "--set", "duration_s=4",
            "--speeds", "40,50,60,70,80,90", "--workers", "2", "--quiet"]
@@ -19,7 +23,7 @@ COMMAND = [sys.executable, "-m", "mjslip.cli", "sweep", "straight", "--set", "du
 
 def episodes_ok(out: Path) -> list[str]:
     try:
-        manifest = json.loads((out / "manifest.json").read_text())
+        manifest = strict_json((out / "manifest.json").read_text())
     except (OSError, ValueError):
         return []
     return [e["id"] for e in manifest["episodes"] if e["status"] == "ok"]

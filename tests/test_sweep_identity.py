@@ -4,7 +4,6 @@ confuses two episodes."""
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -14,6 +13,8 @@ from mjslip import cli, data
 from mjslip.runs import logs
 from mjslip.runs.sweep.grid import MAX_GRID_EPISODES, grid_points
 from mjslip.errors import UserError
+
+from support import strict_json
 
 SHORT = ["straight", "--speeds", "60", "--set", "duration_s=1"]
 # pid needs slip estimates: without an estimator it runs its default, narx-slip, and the
@@ -38,7 +39,7 @@ def axes_sweep(tmp_path_factory):
 
 
 def test_each_combination_of_the_axes_is_its_own_episode(axes_sweep):
-    episodes = json.loads((axes_sweep / "manifest.json").read_text())["episodes"]
+    episodes = strict_json((axes_sweep / "manifest.json").read_text())["episodes"]
     assert len(episodes) == 16 == len({e["id"] for e in episodes})
     combos = {(e["parameters"]["vehicle"], e["parameters"]["noise"],
                e["parameters"]["controller"], e["parameters"]["estimator"])

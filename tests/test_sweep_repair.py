@@ -25,6 +25,8 @@ from mjslip import cli, data
 from mjslip.errors import UserError
 from mjslip.runs.sweep.manifest import sha256_file
 
+from support import strict_json
+
 GRID = ["straight", "--speeds", "60,80", "--mu", "0.8,1.0", "--seeds", "0", "--set",
         "duration_s=1"]
 
@@ -51,7 +53,7 @@ def copy(original, tmp_path):
 def entries(out: Path) -> dict[str, dict]:
     """id -> entry without the wall time."""
     return {e["id"]: {k: v for k, v in e.items() if k != "wall_time_s"}
-            for e in json.loads((out / "manifest.json").read_text())["episodes"]}
+            for e in strict_json((out / "manifest.json").read_text())["episodes"]}
 
 
 def assert_same_sweep(out: Path, original: Path) -> None:
@@ -61,7 +63,7 @@ def assert_same_sweep(out: Path, original: Path) -> None:
 
 def test_every_episode_file_carries_its_entry_and_data_checksum(original):
     from mjslip.runs import logs
-    for entry in json.loads((original / "manifest.json").read_text())["episodes"]:
+    for entry in strict_json((original / "manifest.json").read_text())["episodes"]:
         path = original / entry["file"]
         stored = logs.parquet_metadata(path)["entry"]
         assert stored["sha256"] is None and stored["wall_time_s"] is None
@@ -126,7 +128,7 @@ DAMAGE = [
 def test_a_hand_damaged_manifest_is_one_clear_error_then_repaired(copy, original, capsys,
                                                                    damage, message):
     path = copy / "manifest.json"
-    manifest = json.loads(path.read_text())
+    manifest = strict_json(path.read_text())
     damage(manifest["episodes"])
     path.write_text(json.dumps(manifest))
     with pytest.raises(UserError, match=message):
@@ -141,7 +143,7 @@ def test_a_hand_damaged_manifest_is_one_clear_error_then_repaired(copy, original
 def test_a_wrong_checksum_in_the_manifest_is_repaired_from_the_file(copy, original, capsys):
     # (A plain resume reruns such an episode instead: it cannot tell which side changed.)
     path = copy / "manifest.json"
-    manifest = json.loads(path.read_text())
+    manifest = strict_json(path.read_text())
     manifest["episodes"][1]["sha256"] = "0" * 64
     path.write_text(json.dumps(manifest))
     with pytest.raises(UserError, match=r"checksum mismatch.*changed after the sweep"):
@@ -154,7 +156,7 @@ def test_a_wrong_checksum_in_the_manifest_is_repaired_from_the_file(copy, origin
 
 def test_a_damaged_episode_file_is_left_out_and_run_again_identically(copy, original,
                                                                        capsys):
-    manifest = json.loads((copy / "manifest.json").read_text())
+    manifest = strict_json((copy / "manifest.json").read_text())
     victim = manifest["episodes"][0]
     table = pq.read_table(copy / victim["file"])
     column = table.column("imu_ay_mps2").to_numpy().copy()
@@ -172,7 +174,7 @@ def test_a_damaged_episode_file_is_left_out_and_run_again_identically(copy, orig
 
 
 def test_a_file_without_its_entry_is_not_invented_into_the_manifest(copy, capsys):
-    manifest = json.loads((copy / "manifest.json").read_text())
+    manifest = strict_json((copy / "manifest.json").read_text())
     victim = manifest["episodes"][3]["file"]
     table = pq.read_table(copy / victim)
     pq.write_table(table.replace_schema_metadata({}), copy / victim)  # an older mjslip's
@@ -195,6 +197,7 @@ def kill_then_resume(out: Path, point: str, nth: int, check_killed=lambda: None)
                           text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_a_sweep_killed_before_its_first_manifest_write_resumes(tmp_path):
     out = tmp_path / "sweep"
 
@@ -208,6 +211,7 @@ def test_a_sweep_killed_before_its_first_manifest_write_resumes(tmp_path):
     assert len(entries(out)) == 4
 
 
+@pytest.mark.slow
 def test_a_sweep_killed_while_writing_an_episode_resumes_with_every_episode_once(tmp_path):
     out = tmp_path / "sweep"
 
@@ -220,6 +224,7 @@ def test_a_sweep_killed_while_writing_an_episode_resumes_with_every_episode_once
         Path(e["file"]).name for e in entries(out).values())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delete_lock_file", [False, True], ids=["lock-file", "deleted"])
 def test_a_second_sweep_on_a_busy_directory_is_refused(tmp_path, capsys, delete_lock_file):
     out = tmp_path / "sweep"

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 
 import pytest
 
 from mjslip import cli, data
-from support import NARROW_TOML
+from support import NARROW_TOML, strict_json
 
 
 
@@ -26,7 +25,7 @@ def sweep_dir(tmp_path_factory):
 
 
 def manifest_entries(out):
-    return {e["id"]: e for e in json.loads((out / "manifest.json").read_text())["episodes"]}
+    return {e["id"]: e for e in strict_json((out / "manifest.json").read_text())["episodes"]}
 
 
 def test_one_row_per_episode_with_the_manifest_values(sweep_dir):
@@ -52,7 +51,7 @@ def test_the_pivot_counts_and_medians_by_hand(sweep_dir, capsys):
     entries = list(manifest_entries(sweep_dir).values())
     assert cli.main(["table", str(sweep_dir), "--format", "json", "--grouped", "--pivot",
                      "peak_ay_mps2"]) == 0
-    groups = json.loads(capsys.readouterr().out)
+    groups = strict_json(capsys.readouterr().out)
     assert len(groups) == 5  # straight: 2 speeds x 2 mu; narrow: one point
     for g in groups:
         members = [e for e in entries if e["scenario"] == g["scenario"]

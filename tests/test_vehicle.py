@@ -23,7 +23,7 @@ from mjslip.vehicle.car import CarPhysics
 from mjslip.vehicle.params import vehicle_params
 from mjslip.vehicle.sensors import SENSOR_COLUMNS
 from mjslip.vehicle.world import build_world, uniform
-from support import G as GRAVITY_MPS2
+from support import G as GRAVITY_MPS2, strict_json
 from support import assert_log_finite, simulate_straight, total_fz
 
 QUIET = "sim.noise=none"
@@ -337,7 +337,7 @@ def test_driving_off_the_road_raises_naming_the_wheel():
     assert re.search(r"t=\d+\.\d+ s", message)
 
 
-def test_cli_off_the_road_exits_3_and_writes_nothing(tmp_path, capsys):
+def test_cli_off_the_road_exits_3_and_keeps_the_log_up_to_then(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["run", "straight", "--out", str(out), "--no-plots"]
     for item in OFF_ROAD:
@@ -346,8 +346,9 @@ def test_cli_off_the_road_exits_3_and_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "left the road" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
-    assert not out.exists()
-    assert list(tmp_path.iterdir()) == []  # no hidden temporary directory left behind
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary left behind
+    summary = strict_json((out / "summary.json").read_text())
+    assert summary["end"]["reason"] == "diverged" and "left the road" in summary["end"]["message"]
 
 
 # --- Car overrides change the compiled model ---------------------------------------------

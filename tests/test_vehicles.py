@@ -8,7 +8,6 @@ CommonRoad's own tyre code (the research notes of this issue).
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -18,9 +17,11 @@ from scipy.optimize import brentq
 from mjslip import cli, env as env_mod
 from mjslip.errors import UserError
 from mjslip.lab import checks
-from mjslip.vehicle import tyres, vehicles
+from mjslip.vehicle import tyres
 from mjslip.vehicle.params import vehicle_params
 from mjslip.vehicle.world import build_world, uniform
+
+from support import strict_json
 
 # CommonRoad vehicle 2 (parameters_vehicle2.yaml) and its tyre (parameters_tire.yaml).
 PUBLISHED = {"mass_kg": 1093.2952, "cg_to_front_axle_m": 1.1562, "cg_to_rear_axle_m": 1.4227,
@@ -99,7 +100,7 @@ def test_combined_slip_weights_against_commonroad(bmw, slip, alpha_deg, g_x, g_y
 
 def test_car_json_names_the_vehicle_and_its_tyre(capsys):
     assert cli.main(["car", "--vehicle", "bmw320i", "--json"]) == 0
-    info = json.loads(capsys.readouterr().out)
+    info = strict_json(capsys.readouterr().out)
     assert info["vehicle"] == "bmw320i" and info["tyre_model"] == "pac2002"
     assert info["mass_kg"] == pytest.approx(1093.2952, rel=1e-6)
     # Axle cornering stiffness 2 |p_ky1| Fz: 129.7 and 105.4 kN/rad (CommonRoad's ST table).
@@ -117,7 +118,7 @@ def test_pac2002_keys_are_car_overrides_of_the_bmw_only(tmp_path, capsys):
     """A tyre parameter belongs to the vehicle's tyre model: pac2002 keys on the seed car
     are refused, naming the key, and accepted on the BMW."""
     assert cli.main(["car", "--vehicle", "bmw320i", "--json", "--set", "tyre_p_dy1=0.9"]) == 0
-    assert json.loads(capsys.readouterr().out)["tyre"]["p_dy1"] == 0.9
+    assert strict_json(capsys.readouterr().out)["tyre"]["p_dy1"] == 0.9
     assert cli.main(["car", "--json", "--set", "tyre_p_dy1=0.9"]) == 2
     assert "'car.tyre_p_dy1'" in capsys.readouterr().err
 
@@ -126,7 +127,7 @@ def test_vehicle_reaches_run_env_and_the_summary(tmp_path, capsys):
     out = tmp_path / "r"
     assert cli.main(["run", "straight", "--vehicle", "bmw320i", "--set", "duration_s=1",
                      "--out", str(out), "--no-plots", "--json"]) == 0
-    summary = json.loads(capsys.readouterr().out)
+    summary = strict_json(capsys.readouterr().out)
     assert summary["parameters"]["vehicle"] == "bmw320i"
     assert summary["vehicle"]["tyre_model"] == "pac2002"
     environment = env_mod.load("straight", vehicle="bmw320i", duration_s=0.2)
@@ -135,6 +136,7 @@ def test_vehicle_reaches_run_env_and_the_summary(tmp_path, capsys):
         env_mod.load("straight", vehicle="trabant")
 
 
+@pytest.mark.slow
 def test_check_physics_passes_for_the_bmw():
     report = checks.run_all("bmw320i")
     failed = [c for c in report["checks"] if not c["pass"]]

@@ -21,6 +21,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # the viewer in a real X window
+
 WIDTH, HEIGHT = 1024, 768  # the screen is the viewer's window size (it opens at 0, 0)
 TIMEOUT_S = 180.0
 
@@ -134,15 +136,16 @@ def _assert_tracking_a_running_car_with_traffic(first: np.ndarray, second: np.nd
 
 
 def test_view_opens_running_on_a_camera_tracking_the_car(display):
-    # The first traffic vehicle 25 m ahead, so that it is in view from the start.
+    # The first traffic vehicle 40 m ahead: in view from the start, and still ahead (the car
+    # passes it about 5 s in) when the second screenshot is taken.
     _assert_tracking_a_running_car_with_traffic(
-        *_watch(display, ["s-road-traffic", "--set", "traffic.0.start_s_m=25"]))
+        *_watch(display, ["s-road-traffic", "--set", "traffic.0.start_s_m=40"]))
 
 
 def test_view_plays_back_a_saved_run(display, tmp_path):
     run_dir = tmp_path / "run"
     done = subprocess.run([sys.executable, "-m", "mjslip.cli", "run", "s-road-traffic",
-                           "--set", "traffic.0.start_s_m=25", "--set", "duration_s=20",
+                           "--set", "traffic.0.start_s_m=40", "--set", "duration_s=20",
                            "--no-plots", "--out", str(run_dir)], capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr

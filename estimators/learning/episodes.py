@@ -32,6 +32,10 @@ class Episode:
     mu: float
     seed: int
     columns: dict[str, np.ndarray]
+    vehicle: str = "seed000"
+    """The vehicle preset that drove it (a model trained for one car is scored on its own)."""
+    noise: str = "default"
+    """The sensor noise model of its readings."""
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -55,4 +59,5 @@ def from_log(run_dir: str | Path) -> Episode:
     columns = {c: table.column(c).to_numpy().astype(np.float64) for c in table.column_names}
     return Episode(run_dir.name, str(summary.get("scenario", run_dir.name)),
                    float(p.get("speed_kmh", np.nan)), float(p.get("road", {}).get("mu", np.nan)),
-                   int(summary.get("seed", 0)), columns)
+                   int(summary.get("seed", 0)), columns, str(p.get("vehicle", "seed000")),
+                   str(p.get("sim", {}).get("noise", "default")))

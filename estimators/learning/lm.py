@@ -4,13 +4,13 @@ Minimises the mean squared residual ``mse(p) = mean(r(p)**2)`` over a flat
 parameter vector ``p`` (shape ``(P,)``), given the residual function ``r``
 (shape ``(N,)``) and its analytic Jacobian ``J = dr/dp`` (shape ``(N, P)``).
 
-Parameters, residuals and Jacobians are torch float64 CPU tensors (a numpy
-caller wraps its arrays with ``torch.from_numpy``, which copies nothing).
-Why torch: at this project's sizes (P ~ 100, N ~ 1e5) an epoch is the
-``J^T J`` product plus the model's own passes, and on the 2-core machines
-torch ran them as fast as numpy on one thread and 1.7x faster on two,
-while numpy's BLAS threads and torch's, mixed in one loop, contended and
-ran slower than either alone. The caller chooses torch's thread count.
+Parameters, residuals and Jacobians are numpy float64 arrays. The arithmetic gives the
+same bits on every x86 machine and with any number of threads
+(``mjslip.reproducible``): ``J^T J`` and ``J^T r`` are OpenBLAS products (its kernels
+pinned), the MSE a sum in index order (compiled, one accumulator), and the damped system is solved
+by the Cholesky factorisation below, written out in a fixed order. At this project's sizes
+(P ~ 100, N ~ 1e5) an epoch is the ``J^T J`` product (about 20 ms, syrk) plus the model's
+own passes; the caller chooses the BLAS thread count.
 
 One epoch (as ``trainlm``): compute ``J``, ``J^T J`` and ``J^T r`` once at
 the current point, then try steps ``dp = -(J^T J + mu I)^-1 J^T r``
@@ -37,16 +37,18 @@ returned parameters are those of the epoch with the lowest validation MSE
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Callable
 
 import numpy as np
-import torch
+
+from mjslip.vehicle.native import njit
 
 #: r(p): residuals, shape (N,), for parameters p, shape (P,).
-ResidualFn = Callable[[torch.Tensor], torch.Tensor]
+ResidualFn = Callable[[np.ndarray], np.ndarray]
 #: J(p): Jacobian dr/dp, shape (N, P) (any strides: it is only used through
 #: ``J.T @ J`` and ``J.T @ r``, so a transposed view costs no copy).
-JacobianFn = Callable[[torch.Tensor], torch.Tensor]
+JacobianFn = Callable[[np.ndarray], np.ndarray]
 
 #: ``trainlm`` keeps mu above this after decreases, so it can always recover.
 MU_FLOOR = 1e-20
@@ -111,7 +113,7 @@ class LMResult:
         history: Per-epoch record.
     """
 
-    params: torch.Tensor
+    params: np.ndarray
     best_epoch: int
     train_mse: float
     val_mse: float
@@ -120,19 +122,79 @@ class LMResult:
     history: LMHistory
 
 
-def _mse(r: torch.Tensor) -> float:
-    return float(r @ r) / r.numel()
+@njit
+def _dot(a, b):
+    # Index order, one accumulator: compiled without reassociation (numba's default), the
+    # same sum on any machine, whatever its vector width.
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
 
 
-def _damped_step(jtj: torch.Tensor, jtr: torch.Tensor, mu: float) -> torch.Tensor | None:
+def sum_of_squares(r: np.ndarray) -> float:
+    """sum(r**2) in index order (the same on every machine)."""
+    r = np.ascontiguousarray(r, dtype=np.float64).reshape(-1)
+    return float(_dot(r, r))
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """sum(a * b) in index order."""
+    return float(_dot(np.ascontiguousarray(a, dtype=np.float64).reshape(-1),
+                      np.ascontiguousarray(b, dtype=np.float64).reshape(-1)))
+
+
+def least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """argmin ||a x - b|| for a (N, n) of full column rank, by the normal equations and the
+    fixed-order Cholesky below (the same bits on every machine, unlike LAPACK's lstsq)."""
+    x = _damped_step(a.T @ a, -(a.T @ b), 0.0)
+    if x is None:
+        raise ValueError("least_squares: the columns are linearly dependent")
+    return x
+
+
+def _mse(r: np.ndarray) -> float:
+    return sum_of_squares(r) / r.size
+
+
+@njit
+def _cholesky_solve(a, mu, b, lower, out):
+    """Solve (a + mu I) out = b by Cholesky (lower: work space); False if not positive
+    definite. Every sum runs in index order, so the result is the same on any machine."""
+    n = a.shape[0]
+    for j in range(n):
+        s = a[j, j] + mu
+        for k in range(j):
+            s -= lower[j, k] * lower[j, k]
+        if not s > 0.0:  # also NaN
+            return False
+        d = np.sqrt(s)
+        lower[j, j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= lower[i, k] * lower[j, k]
+            lower[i, j] = s / d
+    for i in range(n):  # L y = b
+        s = b[i]
+        for k in range(i):
+            s -= lower[i, k] * out[k]
+        out[i] = s / lower[i, i]
+    for i in range(n - 1, -1, -1):  # L^T x = y
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= lower[k, i] * out[k]
+        out[i] = s / lower[i, i]
+    return True
+
+
+def _damped_step(jtj: np.ndarray, jtr: np.ndarray, mu: float) -> np.ndarray | None:
     """Solve (J^T J + mu I) dp = -J^T r by Cholesky; None if not positive definite."""
-    a = jtj.clone()
-    a.diagonal().add_(mu)
-    lower, info = torch.linalg.cholesky_ex(a)
-    if int(info) != 0:
+    n = len(jtr)
+    dp, lower = np.empty(n), np.zeros((n, n))
+    if not _cholesky_solve(np.ascontiguousarray(jtj), mu, -jtr, lower, dp):
         return None
-    dp = -torch.cholesky_solve(jtr[:, None], lower)[:, 0]
-    return dp if bool(torch.isfinite(dp).all()) else None
+    return dp if bool(np.isfinite(dp).all()) else None
 
 
 def levenberg_marquardt(
@@ -145,25 +207,24 @@ def levenberg_marquardt(
     """Minimise mean(residual_fn(p)**2) from ``params0``.
 
     Args:
-        residual_fn: Training residuals r(p), shape (N,), float64 tensor.
-        jacobian_fn: Analytic Jacobian dr/dp at p, shape (N, P), float64
-            tensor. It is called once per epoch, always at the current
+        residual_fn: Training residuals r(p), shape (N,), float64.
+        jacobian_fn: Analytic Jacobian dr/dp at p, shape (N, P), float64. It is called once per epoch, always at the current
             (accepted) point, right after ``residual_fn`` at that point, and
             used before the next call, so it may return a reused buffer.
-        params0: Initial parameters, shape (P,), tensor or array; not modified.
+        params0: Initial parameters, shape (P,); not modified.
         options: Damping schedule and stopping rules.
-        val_residual_fn: Validation residuals, shape (M,) tensor, for early stopping;
+        val_residual_fn: Validation residuals, shape (M,), for early stopping;
             None trains to the other stopping rules only.
 
     Returns:
         The result with parameters, stop reason and per-epoch history.
     """
     opt = options
-    p = torch.as_tensor(params0, dtype=torch.float64).clone()
+    p = np.array(params0, dtype=np.float64)
     r = residual_fn(p)
     train_mse = _mse(r)
 
-    def val_mse_at(q: torch.Tensor) -> float:
+    def val_mse_at(q: np.ndarray) -> float:
         return _mse(val_residual_fn(q)) if val_residual_fn is not None else float("nan")
 
     val_mse = val_mse_at(p)
@@ -188,7 +249,7 @@ def levenberg_marquardt(
         jac = jacobian_fn(p)
         jtj = jac.T @ jac
         jtr = jac.T @ r
-        grad_norm = 2.0 * float(torch.linalg.vector_norm(jtr)) / r.numel()
+        grad_norm = 2.0 * math.sqrt(sum_of_squares(jtr)) / r.size
         if grad_norm < opt.min_grad:
             stop = "min_grad"
             break
@@ -228,7 +289,7 @@ def levenberg_marquardt(
 
     params, best_epoch, best_train, best_val = best
     return LMResult(
-        params=params.clone(),
+        params=params.copy(),
         best_epoch=best_epoch,
         train_mse=best_train,
         val_mse=best_val,

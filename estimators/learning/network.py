@@ -6,7 +6,7 @@ with ``xn`` the inputs and ``y`` the outputs in MATLAB ``mapminmax`` units
 (each column mapped to [-1, 1] by the training split's min and max). This
 module is inference, the random 70/15/15 split (MATLAB ``dividerand``) and
 scoring, all numpy: a run that only uses a trained network never imports
-torch. Training is ``train.py`` (torch, Levenberg-Marquardt).
+anything else. Training is ``train.py`` (Levenberg-Marquardt).
 
 Parameter vector layout (P = H (n_in + 1) + m (H + 1); 71 for 5-10-1):
 ``[[W1 | b1] (H, n_in + 1) row-major, [W2 | b2] (m, H + 1) row-major]``,
@@ -28,6 +28,7 @@ model directory format (``model_dir.py``) stores them without pickle.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Callable
 
 import numpy as np
@@ -140,7 +141,6 @@ class MLP:
         x = np.asarray(x, dtype=np.float64)
         one = x.ndim == 1
         xn = self.x_norm.forward(np.atleast_2d(x))
-        # numpy, not the training's torch pass: inference needs no torch.
         h = np.tanh(0.5 * (xn @ self.w1.T + self.b1))
         h *= 0.5
         h += 0.5
@@ -288,7 +288,9 @@ def init_params(n_inputs: int, n_hidden: int, n_outputs: int, rng: np.random.Gen
     """
     beta = 0.7 * n_hidden ** (1.0 / n_inputs)
     w1 = rng.uniform(-1.0, 1.0, (n_hidden, n_inputs))
-    w1 *= beta / np.linalg.norm(w1, axis=1, keepdims=True)
+    # Each row's norm from a correctly rounded sum: the same start on every machine.
+    norms = np.array([math.sqrt(math.fsum(np.square(row).tolist())) for row in w1])
+    w1 *= beta / norms[:, None]
     b1 = rng.uniform(-beta, beta, n_hidden)
     w2 = rng.uniform(-0.5, 0.5, (n_outputs, n_hidden))
     b2 = rng.uniform(-0.5, 0.5, n_outputs)

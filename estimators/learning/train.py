@@ -1,9 +1,8 @@
-"""Training the seed-001 network by Levenberg-Marquardt (torch float64).
+"""Training the seed-001 network by Levenberg-Marquardt (numpy float64).
 
-Training runs in torch float64 (the interface of ``lm.py``; on the 2-core
-machines torch's elementwise passes and products took up to half of
-numpy's time), on one torch thread by default (``DEFAULT_TRAIN_THREADS``
-says why). It works in a samples-last layout (inputs (n_in + 1, N) with a
+Training runs in numpy float64 on arithmetic that gives the same bits on every x86
+machine and thread count (``lm.py``, ``mjslip.reproducible``), on one BLAS thread by
+default (``DEFAULT_TRAIN_THREADS`` says why). It works in a samples-last layout (inputs (n_in + 1, N) with a
 row of ones for the biases, hidden (H + 1, N) likewise) so every broadcast
 runs over contiguous memory; the Jacobian is written by hand into one
 reused (P, m N) buffer and handed to the optimiser as its transpose (no
@@ -22,48 +21,43 @@ import dataclasses
 import time
 
 import numpy as np
-import torch
 
 from mjslip.estimators.learning import lm
 from mjslip.estimators.learning.network import (MLP, SPLIT_RATIOS, MinMax, Score, Split,
                                                 augmented, init_params, n_params, score,
                                                 split_indices, unpack)
 
-#: torch threads for training. One, because the 2-core machines are shared:
-#: idle, two threads made an epoch 1.7x faster (25 against 41 ms, 5-10-1 on
-#: 70 000 samples), but with other processes running, two threads took
-#: 100-220 ms an epoch where one took 35-44 ms (every op waits for the
-#: descheduled thread).
+#: BLAS threads for training. One, because the 2-core machines are shared:
+#: with other processes running, every product waits for a descheduled second
+#: thread (measured with torch's BLAS: 100-220 ms an epoch on two threads where one
+#: took 35-44 ms). The result is the same bits with any number.
 DEFAULT_TRAIN_THREADS = 1
 
 
 @contextlib.contextmanager
-def torch_threads(n_threads: int | None):
-    """Run a block with ``torch.set_num_threads(n_threads)``, then restore (None: as is)."""
+def blas_threads(n_threads: int | None):
+    """Run a block with numpy's BLAS on ``n_threads`` threads, then restore (None: as is)."""
     if n_threads is None:
         yield
         return
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n_threads)
-    try:
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(n_threads, user_api="blas"):
         yield
-    finally:
-        torch.set_num_threads(previous)
 
 
 # --------------------------------------------------------------------------
 # Forward pass, residuals and Jacobian (normalised units, samples last)
 # --------------------------------------------------------------------------
 
-def _with_ones_row(a: np.ndarray) -> torch.Tensor:
-    """(N, n) array -> (n + 1, N) contiguous float64 tensor, last row 1 (the bias input)."""
-    out = torch.ones((a.shape[1] + 1, a.shape[0]), dtype=torch.float64)
-    out[:-1] = torch.from_numpy(np.asarray(a, dtype=np.float64).T)
+def _with_ones_row(a: np.ndarray) -> np.ndarray:
+    """(N, n) array -> (n + 1, N) contiguous float64 array, last row 1 (the bias input)."""
+    out = np.ones((a.shape[1] + 1, a.shape[0]))
+    out[:-1] = np.asarray(a, dtype=np.float64).T
     return out
 
 
-def _forward_into(params: torch.Tensor, x_aug: torch.Tensor, t_out: torch.Tensor,
-                  h_aug: torch.Tensor, y_out: torch.Tensor) -> None:
+def _forward_into(params: np.ndarray, x_aug: np.ndarray, t_out: np.ndarray,
+                  h_aug: np.ndarray, y_out: np.ndarray) -> None:
     """Forward pass in the samples-last layout, into the caller's buffers.
 
     Args:
@@ -78,16 +72,17 @@ def _forward_into(params: torch.Tensor, x_aug: torch.Tensor, t_out: torch.Tensor
     """
     n_hidden, n_outputs = t_out.shape[0], y_out.shape[0]
     a1, a2 = augmented(params, x_aug.shape[0] - 1, n_hidden, n_outputs)
-    torch.mm(0.5 * a1, x_aug, out=t_out)  # z / 2 (times 0.5: exact)
-    t_out.tanh_()
-    torch.mul(t_out, 0.5, out=h_aug[:n_hidden]).add_(0.5)
-    torch.mm(a2, h_aug, out=y_out)
+    np.matmul(0.5 * a1, x_aug, out=t_out)  # z / 2 (times 0.5: exact)
+    np.tanh(t_out, out=t_out)
+    np.multiply(t_out, 0.5, out=h_aug[:n_hidden])
+    h_aug[:n_hidden] += 0.5
+    np.matmul(a2, h_aug, out=y_out)
 
 
 class LeastSquaresProblem:
     """Residuals and hand-written Jacobian of the network on one data set.
 
-    Works on torch float64 tensors (the interface of ``lm.levenberg_marquardt``).
+    Works on numpy float64 arrays (the interface of ``lm.levenberg_marquardt``).
     Holds the data (normalised, samples last), the buffers of one forward
     pass and one Jacobian buffer (P x m N float64: 40 MB for 71 parameters
     and 70 000 samples), so an LM epoch allocates no large arrays. The
@@ -97,17 +92,16 @@ class LeastSquaresProblem:
 
     def __init__(self, xn: np.ndarray, yn: np.ndarray, n_hidden: int):
         """Args: xn normalised inputs (N, n_in); yn normalised targets (N, m)."""
-        f64 = torch.float64
         self.x_aug = _with_ones_row(xn)  # (n_in + 1, N)
-        self.yn_t = torch.from_numpy(np.asarray(yn, dtype=np.float64).T.copy())  # (m, N)
+        self.yn_t = np.ascontiguousarray(np.asarray(yn, dtype=np.float64).T)  # (m, N)
         self.n_hidden = n_hidden
         self.n_outputs, n = self.yn_t.shape
-        self._t = torch.empty((n_hidden, n), dtype=f64)
-        self._h_aug = torch.ones((n_hidden + 1, n), dtype=f64)
-        self._y = torch.empty((self.n_outputs, n), dtype=f64)
-        self._forward_at: torch.Tensor | None = None  # params of the buffers' pass
-        self._g: torch.Tensor | None = None  # Jacobian work buffers, on first use
-        self._jac_t: torch.Tensor | None = None
+        self._t = np.empty((n_hidden, n))
+        self._h_aug = np.ones((n_hidden + 1, n))
+        self._y = np.empty((self.n_outputs, n))
+        self._forward_at: np.ndarray | None = None  # params of the buffers' pass
+        self._g: np.ndarray | None = None  # Jacobian work buffers, on first use
+        self._jac_t: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -117,13 +111,13 @@ class LeastSquaresProblem:
     def n_params(self) -> int:
         return n_params(self.x_aug.shape[0] - 1, self.n_hidden, self.n_outputs)
 
-    def _forward(self, params: torch.Tensor) -> None:
-        if self._forward_at is not None and torch.equal(params, self._forward_at):
+    def _forward(self, params: np.ndarray) -> None:
+        if self._forward_at is not None and np.array_equal(params, self._forward_at):
             return
         _forward_into(params, self.x_aug, self._t, self._h_aug, self._y)
-        self._forward_at = params.clone()
+        self._forward_at = params.copy()
 
-    def residuals(self, params: torch.Tensor) -> torch.Tensor:
+    def residuals(self, params: np.ndarray) -> np.ndarray:
         """prediction - target, normalised units, output-major, shape (m N,).
 
         A new tensor each call (LM keeps the accepted one across trial steps).
@@ -131,7 +125,7 @@ class LeastSquaresProblem:
         self._forward(params)
         return (self._y - self.yn_t).reshape(-1)
 
-    def jacobian(self, params: torch.Tensor) -> torch.Tensor:
+    def jacobian(self, params: np.ndarray) -> np.ndarray:
         """d residuals / d params, shape (m N, P) (a transposed view of a reused buffer).
 
         For output k and sample n, with x~ = [x; 1], h~ = [h; 1] and the
@@ -141,22 +135,24 @@ class LeastSquaresProblem:
         n_in1, n_h, m, n = self.x_aug.shape[0], self.n_hidden, self.n_outputs, self.n_samples
         if self._jac_t is None:
             # Zeroed once: the cross-output [W2 | b2] blocks stay 0 for good.
-            self._jac_t = torch.zeros((self.n_params, m * n), dtype=torch.float64)
-            self._g = torch.empty((n_h, n), dtype=torch.float64)
+            self._jac_t = np.zeros((self.n_params, m * n))
+            self._g = np.empty((n_h, n))
         self._forward(params)
         jt, g, t = self._jac_t, self._g, self._t
+        per_output = jt.reshape(self.n_params, m, n)  # a view: column k N + s is [:, k, s]
         _, a2 = augmented(params, n_in1 - 1, n_h, m)
         n_a1 = n_h * n_in1
         for k in range(m):
-            cols = slice(k * n, (k + 1) * n)
             # g = d y_k / d z = W2[k] (1 - t^2) / 4, shape (H, N).
             c = (0.25 * a2[k, :n_h])[:, None]
-            torch.mul(t, t, out=g)
-            g.mul_(-c).add_(c)
+            np.multiply(t, t, out=g)
+            g *= -c
+            g += c
             # A1 rows (j, i) = g_j x~_i: one broadcast into the (H, n_in + 1, N) view.
-            torch.mul(g[:, None, :], self.x_aug[None, :, :], out=jt[:n_a1, cols].view(n_h, n_in1, n))
+            np.multiply(g[:, None, :], self.x_aug[None, :, :],
+                        out=per_output[:n_a1, k, :].reshape(n_h, n_in1, n))
             row = n_a1 + k * (n_h + 1)
-            jt[row:row + n_h + 1, cols] = self._h_aug
+            per_output[row:row + n_h + 1, k, :] = self._h_aug
         return jt.T
 
 
@@ -188,7 +184,7 @@ def train(
         n_hidden: Hidden units H.
         init_rng: Generator or seed for the initial weights.
         options: LM options.
-        n_threads: torch threads while training (restored after); None
+        n_threads: BLAS threads while training (restored after); None
             keeps the caller's setting. See ``DEFAULT_TRAIN_THREADS``.
 
     Returns:
@@ -206,9 +202,9 @@ def train(
         val_fn = val_problem.residuals
     rng = init_rng if isinstance(init_rng, np.random.Generator) else np.random.default_rng(init_rng)
     p0 = init_params(x_train.shape[1], n_hidden, y_train.shape[1], rng)
-    with torch_threads(n_threads):
+    with blas_threads(n_threads):
         result = lm.levenberg_marquardt(problem.residuals, problem.jacobian, p0, options, val_fn)
-    params = result.params.numpy()
+    params = result.params
     w1, b1, w2, b2 = (a.copy() for a in unpack(params, x_train.shape[1], n_hidden, y_train.shape[1]))
     return MLP(w1, b1, w2, b2, x_norm, y_norm), result
 
@@ -258,7 +254,7 @@ def fit(
             one with the lowest validation MSE is kept (LM stops in local minima).
         options: LM options (MATLAB ``trainlm`` defaults).
         ratios: Train, validation, test fractions.
-        n_threads: torch threads while training (``train``).
+        n_threads: BLAS threads while training (``train``).
 
     Returns:
         The kept model, the split, per-split scores and the LM record.
@@ -299,8 +295,10 @@ def fit_record(result: FitResult) -> dict:
     ``scores`` per split in the targets' own units; ``history`` the MSE per
     epoch in normalised target units ([-1, 1]), as trainlm plots it.
     """
+    from mjslip.reproducible import blas_kernels
     history = result.lm_result.history
     return {"scores": {k: {"mse": s.mse, "r": s.r, "n": s.n} for k, s in result.scores.items()},
+            "blas": blas_kernels(),
             "best_epoch": result.lm_result.best_epoch, "epochs": result.lm_result.n_epochs,
             "stop_reason": result.lm_result.stop_reason,
             "history": {"train_mse": history.train_mse, "val_mse": history.val_mse}}

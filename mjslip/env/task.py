@@ -25,7 +25,7 @@ from mjslip.protocols.traffic import boxes_overlap
 from mjslip.runs.plan import RunPlan
 from mjslip.runs.run import make_estimator
 from mjslip.sim.layout import BODY_COLUMNS, TRUTH_COLUMNS, WHEEL_QUANTITIES
-from mjslip.sim.loop import Episode, Ticker
+from mjslip.sim.loop import Episode, Ticker, start_motion
 from mjslip.vehicle.car import CarPhysics
 from mjslip.vehicle.sensors import SENSOR_COLUMNS, noise_model
 from mjslip.vehicle.world import World
@@ -147,7 +147,8 @@ class VehicleTask(base.Task):
     # --- episode --------------------------------------------------------------
     def initialize_episode(self, physics: Physics) -> None:
         plan = self.plan
-        physics.car.reset(plan.entry_speed_mps, *plan.start_pose)
+        physics.car.reset(plan.entry_speed_mps, *plan.start_pose,
+                          *start_motion(physics.car, plan.start_cornering))
         seed = self.seed if self.episodes == 0 else np.random.SeedSequence((self.seed,
                                                                             self.episodes))
         self.episodes += 1

@@ -174,7 +174,7 @@ def run(repeats: int = 5, sweep_workers: int | None = 2, progress=None) -> dict:
         "control_rate_hz": sc.sim.control_rate_hz,
         "repeats": repeats,
     }
-    # The sweep forks its workers before torch is loaded (their peak memory is the sweep's
+    # The sweep forks its workers before training is loaded (their peak memory is the sweep's
     # own), and the learning figures come last (peak_rss_mb above is the run's).
     if sweep_workers:
         say(f"bench: sweep throughput ({sweep_workers} workers)")
@@ -198,7 +198,7 @@ def run(repeats: int = 5, sweep_workers: int | None = 2, progress=None) -> dict:
 def _video_fps_here(width: int, height: int, duration_s: float, out: str) -> dict:
     from mjslip import render
     sc = scenario_mod.load(VIDEO_SCENARIO, sets=[f"duration_s={duration_s:g}"])
-    _, _, rec = render.simulate(sc, 0, controllers.DEFAULT, None, Path(out), camera="top",
+    _, _, rec, _ = render.simulate(sc, 0, controllers.DEFAULT, None, Path(out), camera="top",
                                 width=width, height=height, progress=False)
     return {"video_fps": round(rec.frames / rec.render_wall_s, 2), "video_frames": rec.frames,
             "video_render_s": round(rec.render_wall_s, 3)}

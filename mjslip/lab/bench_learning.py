@@ -4,7 +4,7 @@ lm_train_s: wall time to train seed 001's 5-10-1 network (``mlp``'s
 training: Levenberg-Marquardt, trainlm defaults, 70/15/15 split, one
 restart) on 100 000 samples of a smooth 5-input function plus noise of
 sigma 0.05 (the problem of ../shared/NOTES-learning.md), median of
-``repeats`` runs (seeds 0, 1, ...) on one torch thread, the training
+``repeats`` runs (seeds 0, 1, ...) on one BLAS thread, the training
 default; ``lm_train_s_2_threads`` the same on two. ``*_epochs`` and
 ``*_test_mse`` say what the runs did (the best possible MSE is 0.0025;
 the epoch limit is trainlm's 1000).
@@ -43,7 +43,7 @@ def smooth5(x: np.ndarray) -> np.ndarray:
 
 
 def lm_train(repeats: int = 3) -> dict:
-    """Median training time on one torch thread (the default) and on two."""
+    """Median training time on one BLAS thread (the default) and on two (the same models)."""
     from mjslip.estimators.learning import train
     rng = np.random.default_rng(1)
     x = rng.uniform(-1.0, 1.0, (LM_SAMPLES, 5))

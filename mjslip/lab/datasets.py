@@ -72,7 +72,9 @@ def from_sweep(sweep_dir: str | Path, scenarios: list[str] | None = None) -> Swe
             episodes.append(Episode(str(ids[a]), scenario,
                                     float(first.column("speed_kmh")[0].as_py()),
                                     float(first.column("mu")[0].as_py()),
-                                    int(first.column("seed")[0].as_py()), columns))
+                                    int(first.column("seed")[0].as_py()), columns,
+                                    first.column("vehicle")[0].as_py(),
+                                    first.column("noise")[0].as_py()))
     points = [{"id": e["id"], "scenario": e["scenario"],
                "speed_kmh": float(e["parameters"]["speed_kmh"]), "mu": float(e["parameters"]["mu"]),
                "seed": int(e["parameters"]["seed"]), "lost_control": bool(e.get("lost_control"))}

@@ -2,7 +2,7 @@
 
 A run passes when no cone is hit, the course is completed and control is never lost
 (``metrics.course_passed``, ``metrics.lost_control``); a run that leaves the pad or
-diverges fails as lost control. The entry speed rises from ``LOW_KMH`` in steps of
+diverges fails as lost control, scored on its log up to then (``Trial.ended``). The entry speed rises from ``LOW_KMH`` in steps of
 ``STEP_KMH`` to the first failure, then is bisected on whole km/h between the last pass and
 it: the result is the highest speed below the first failure, and passing is assumed monotone
 in between (near the limit a run one km/h slower can still fail on a single cone: every
@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 
-from mjslip.errors import SimulationDiverged, UserError
+from mjslip.errors import UserError
 from mjslip.protocols import scenario as scenario_mod
 from mjslip.runs import metrics, run
 from mjslip.runs.plan import make_plan
@@ -32,12 +31,14 @@ class Trial:
     speed_kmh: int
     passed: bool
     cones_hit: int
-    """-1: the run diverged (left the pad), so no cone count."""
+    """Cones hit (by a run that diverged: before it did)."""
     lost_control: bool
     tracking_error_m: float
     cone_margin_m: float
     path_peak_ay_g: float
     path_feasible: bool
+    ended: str | None = None
+    """Why a run ended early (the divergence: a wheel off the pad, ...); None: it completed."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,17 +69,16 @@ def trial(name: str, speed_kmh: int, mu: float, vehicle: str | None = None,
     if needed > sc.duration_s:
         plan = make_plan(dataclasses.replace(sc, duration_s=needed), 0)
     fitted = plan.course_path
-    try:
-        log = run.simulate(plan).as_dict()
-    except SimulationDiverged:  # off the pad or blown up: control was lost
-        return Trial(int(speed_kmh), False, -1, True, np.nan, np.nan, fitted.peak_ay_g,
-                     fitted.feasible)
+    episode, end = run.simulate_to_end(plan)
+    log = episode.as_dict()
     m = metrics.compute(log, plan)
     if "tracking_error_m" not in m:  # a course file that does not ask for the deviation
         m.update(metrics.lateral_deviation(log, plan))
-    return Trial(int(speed_kmh), bool(m["passed"]) and not m["lost_control"],
-                 int(m["cones_hit"]), bool(m["lost_control"]), m["tracking_error_m"],
-                 m["cone_margin_m"], fitted.peak_ay_g, fitted.feasible)
+    completed = end["reason"] == run.COMPLETED
+    lost = bool(m["lost_control"]) or not completed  # off the pad: control was lost
+    return Trial(int(speed_kmh), completed and bool(m["passed"]) and not lost,
+                 int(m["cones_hit"]), lost, m["tracking_error_m"], m["cone_margin_m"],
+                 fitted.peak_ay_g, fitted.feasible, None if completed else end["message"])
 
 
 def find(name: str, mu: float, vehicle: str | None = None, sets: tuple[str, ...] = (),

@@ -83,19 +83,49 @@ def train(name: str, sweeps: list[str], out: str, scenarios=None, seed: int = 0,
 
 def evaluate(name_or_dir: str, sweeps: list[str], scenarios=None,
              vehicle: str | None = None) -> dict:
+    """Each episode's RMSE per output, with the estimator built for the episode's own car
+    (a shipped name: that car's shipped model; a model directory trained for another car:
+    the episode is refused, listed under ``skipped`` with the reason, and scored nowhere).
+    ``summary`` has one group per vehicle and noise model: episodes of different cars or
+    sensor sets are never folded into one median. ``vehicle``: only that car's episodes."""
     episodes, sources = load_episodes(sweeps, scenarios)
-    est = estimators.make(name_or_dir, context_for(episodes, vehicle))
-    rows = []
+    if vehicle is not None:
+        vehicles.get(vehicle)
+        episodes = [ep for ep in episodes if ep.vehicle == vehicle]
+        if not episodes:
+            raise UserError(f"--vehicle {vehicle}: no episode of it in {', '.join(sweeps)}")
+    dt = float(episodes[0]["t_s"][1] - episodes[0]["t_s"][0])
+    built, rows, skipped = {}, [], []
     for ep in episodes:
+        if ep.vehicle not in built:
+            context = estimators.EstimatorContext(preset_params(ep.vehicle), dt)
+            try:
+                built[ep.vehicle] = estimators.make(name_or_dir, context)
+            except UserError as exc:
+                built[ep.vehicle] = exc
+        est = built[ep.vehicle]
+        if isinstance(est, UserError):
+            skipped.append({"episode": ep.id, "vehicle": ep.vehicle, "noise": ep.noise,
+                            "reason": str(est)})
+            continue
         pred = est.predict(estimators.inputs_of(ep.columns, est.inputs))
-        row = {"episode": ep.id}
+        row = {"episode": ep.id, "vehicle": ep.vehicle, "noise": ep.noise}
         for j, out in enumerate(est.outputs):
             err = pred[:, j] - ep[estimators.truth_of(out)]
             scale = np.degrees(1.0) if out.endswith("_rad") else 1.0
             row[out] = float(np.sqrt(np.mean(err ** 2)) * scale)
         rows.append(row)
-    summary = {out: {"median": statistics.median(r[out] for r in rows),
-                     "max": max(r[out] for r in rows)} for out in est.outputs}
-    units = {out: "deg" if out.endswith("_rad") else "1" for out in est.outputs}
+    if not rows:
+        raise UserError(f"estimator {name_or_dir}: no episode it can score: "
+                        + skipped[0]["reason"])
+    outputs = [k for k in rows[0] if k not in ("episode", "vehicle", "noise")]
+    groups = sorted({(r["vehicle"], r["noise"]) for r in rows})
+    summary = []
+    for car, noise in groups:
+        members = [r for r in rows if (r["vehicle"], r["noise"]) == (car, noise)]
+        summary.append({"vehicle": car, "noise": noise, "episodes": len(members),
+                        **{out: {"median": statistics.median(r[out] for r in members),
+                                 "max": max(r[out] for r in members)} for out in outputs}})
+    units = {out: "deg" if out.endswith("_rad") else "1" for out in outputs}
     return {"estimator": name_or_dir, "rmse_units": units, "episodes": rows,
-            "summary": summary, "sweeps": sources}
+            "summary": summary, "skipped": skipped, "sweeps": sources}

@@ -49,7 +49,7 @@ GRIDS: dict[str, tuple[Point, ...]] = {
     "accel-steady": (Point(), Point(mu=0.6)),
     # The course suites add the points `mjslip limit` finds: its highest pass and first fail
     # (the bmw320i's first fail, 74 km/h, lifts a rear wheel for 0.5 s: a diverged run).
-    "double-lane-change": (Point(80.0, 1.0), Point(60.0, 1.0), Point(59.0, 1.0),
+    "double-lane-change": (Point(80.0, 1.0), Point(61.0, 1.0), Point(60.0, 1.0),
                            Point(57.0, 1.0), Point(50.0, 1.0),
                            Point(70.0, 1.0, BMW, label="70kmh-mu1-bmw320i"),
                            Point(73.0, 1.0, BMW, label="73kmh-mu1-bmw320i")),
@@ -65,7 +65,7 @@ GRIDS: dict[str, tuple[Point, ...]] = {
                    Point(60.0, 0.8), Point(80.0, 1.0), Point(80.0, 0.8), Point(58.0, 1.0),
                    Point(59.0, 1.0)),
     "slalom-36m": (Point(60.0, 1.0), Point(60.0, 0.8), Point(80.0, 1.0), Point(80.0, 0.8),
-                   Point(102.0, 1.0), Point(103.0, 1.0)),
+                   Point(103.0, 1.0), Point(104.0, 1.0)),
     "split-mu-braking": (Point(mu=1.0, label="80kmh-mu1-0.3"),
                          Point(mu=0.8, label="80kmh-mu0.8-0.3")),
     "steady-circle": (Point(),),

@@ -95,32 +95,45 @@ class Path:
         return cls.from_xy(x, y)
 
     @classmethod
-    def from_xy(cls, x: np.ndarray, y: np.ndarray) -> "Path":
+    def from_xy(cls, x: np.ndarray, y: np.ndarray, closed: bool = False) -> "Path":
+        """Heading and curvature by central differences; a closed curve (its last point on
+        its first) is differenced through the seam, so both are continuous there (one-sided
+        differences at the ends made the curvature dip where a lap meets the next)."""
         ds = np.hypot(np.diff(x), np.diff(y))
         s = np.concatenate([[0.0], np.cumsum(ds)])
-        psi = np.unwrap(np.arctan2(np.gradient(y), np.gradient(x)))
-        kappa = np.gradient(psi) / np.maximum(np.gradient(s), 1e-9)
-        return cls(s, x, y, psi, kappa)
+        if not closed:
+            psi = np.unwrap(np.arctan2(np.gradient(y), np.gradient(x)))
+            kappa = np.gradient(psi) / np.maximum(np.gradient(s), 1e-9)
+            return cls(s, x, y, psi, kappa)
+        # Each end padded with its two neighbours across the seam (central differences of
+        # the heading need one, those of the curvature two).
+        xe = np.concatenate([x[-3:-1], x, x[1:3]])
+        ye = np.concatenate([y[-3:-1], y, y[1:3]])
+        se = np.concatenate([-ds[-2:][::-1].cumsum()[::-1], s, s[-1] + ds[:2].cumsum()])
+        psi = np.unwrap(np.arctan2(np.gradient(ye), np.gradient(xe)))
+        kappa = np.gradient(psi) / np.maximum(np.gradient(se), 1e-9)
+        return cls(s, x, y, psi[2:-2], kappa[2:-2], closed=True)
 
     def offset(self, lateral_m: float) -> "Path":
         """The parallel curve lateral_m to the left."""
         x = self.x - lateral_m * np.sin(self.psi)
         y = self.y + lateral_m * np.cos(self.psi)
-        path = Path.from_xy(x, y)
-        path.closed = self.closed
-        return path
+        return Path.from_xy(x, y, closed=self.closed)
 
     def at(self, s_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position and heading at arc length s.
 
-        A loop wraps around; an open path continues straight beyond its ends,
-        so a driver looking past the end keeps going the same way.
+        A loop wraps around, its heading continuous from lap to lap (each lap adds the
+        loop's turn, e.g. 2 pi); an open path continues straight beyond its ends, so a
+        driver looking past the end keeps going the same way.
         """
+        laps = 0.0
         if self.closed:
-            s_m = np.mod(s_m, self.length_m)
+            laps = np.floor(np.asarray(s_m) / self.length_m)
+            s_m = s_m - laps * self.length_m
         inside = np.clip(s_m, 0.0, self.length_m)
         x, y = np.interp(inside, self.s, self.x), np.interp(inside, self.s, self.y)
-        psi = np.interp(inside, self.s, self.psi)
+        psi = np.interp(inside, self.s, self.psi) + laps * (self.psi[-1] - self.psi[0])
         beyond = np.asarray(s_m) - inside
         return x + beyond * np.cos(psi), y + beyond * np.sin(psi), psi
 

@@ -94,6 +94,12 @@ class VideoRecorder:
         self._writer = imageio.get_writer(str(out), fps=self.fps, codec="libx264",
                                           quality=7, macro_block_size=16, ffmpeg_log_level="error")
 
+    @property
+    def frame_size(self) -> str:
+        """The encoded frame, width x height px: the camera's image and the beta strip beside
+        it."""
+        return f"{self.width + self.panel_width}x{self.height}"
+
     def attach(self, plan: RunPlan) -> None:
         """The run being recorded (its traffic and log layout)."""
         self.plan = plan
@@ -182,17 +188,19 @@ class VideoRecorder:
 
 def simulate(scenario: Scenario, seed: int, controller: str, estimator: str | None, out: Path,
              camera: str = "chase", fps: float = 30.0, width: int = 640, height: int = 480,
-             progress: bool = True) -> tuple[RunPlan, Episode, VideoRecorder]:
+             progress: bool = True) -> tuple[RunPlan, Episode, VideoRecorder, dict]:
     """Run the scenario as ``mjslip run`` does, writing its video to ``out``; the episode's
-    wall time excludes the rendering (``recorder.render_wall_s``)."""
+    wall time excludes the rendering (``recorder.render_wall_s``). A run that diverges or
+    is interrupted ends its video there; the last item says how it ended
+    (``run.simulate_to_end``)."""
     recorder = VideoRecorder(scenario, out, camera, fps, width, height, progress)
     try:
         plan = make_plan(scenario, seed, controller, estimator,
                          world_edit=visual_edit(scenario, width, height))
         recorder.attach(plan)
-        episode = run.simulate(plan, on_tick=recorder)
+        episode, end = run.simulate_to_end(plan, on_tick=recorder)
     finally:
         recorder.close()
     episode = dataclasses.replace(
         episode, wall_time_s=max(episode.wall_time_s - recorder.render_wall_s, 1e-9))
-    return plan, episode, recorder
+    return plan, episode, recorder, end

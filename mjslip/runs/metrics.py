@@ -20,13 +20,22 @@ from mjslip.runs import fmvss126
 from mjslip.vehicle import tyres
 
 
+PEAK_BETA_SPEED_MPS = 5.0
+"""``peak_abs_beta_rad`` is taken above this speed (18 km/h): at walking pace the sideslip
+of a slow turn or of a car rolling to a stop is geometry, not a loss of stability (1.33
+rad at 0.11 m/s at the end of a stop)."""
+
+
 def basic(log: dict[str, np.ndarray]) -> dict[str, float]:
     slip = np.array([log[f"slip_ratio_{w}"] for w in WHEELS])
     angle = np.array([log[f"slip_angle_{w}_rad"] for w in WHEELS])
-    moving = np.hypot(log["vx_mps"], log["vy_mps"]) > MOVING_SPEED_MPS
+    speed = np.hypot(log["vx_mps"], log["vy_mps"])
+    moving = speed > MOVING_SPEED_MPS
+    fast = speed > PEAK_BETA_SPEED_MPS
     return {
         "peak_ay_mps2": float(np.max(np.abs(log["ay_mps2"]))),
-        "peak_abs_beta_rad": float(np.max(np.abs(log["beta_rad"]))),
+        "peak_abs_beta_rad": float(np.max(np.abs(log["beta_rad"][fast]))) if fast.any()
+        else np.nan,
         "peak_yaw_rate_radps": float(np.max(np.abs(log["yaw_rate_radps"]))),
         "max_abs_slip_ratio": float(np.max(np.abs(slip[:, moving]))) if moving.any() else 0.0,
         "max_abs_slip_angle_rad": float(np.max(np.abs(angle[:, moving]))) if moving.any() else 0.0,

@@ -27,6 +27,7 @@ from mjslip.protocols.steer import SteerSignal, multisine
 from mjslip.protocols.traffic import Traffic
 from mjslip.runs import fmvss126
 from mjslip.vehicle.params import VehicleParams, check_geometry, vehicle_params
+from mjslip.vehicle.single_track import PlannedMotion
 from mjslip.vehicle.world import World, build_world
 
 if TYPE_CHECKING:
@@ -86,6 +87,10 @@ class RunPlan:
     course_path: course_path.CoursePath | None
     """The cone course's optimised path and its feasibility verdict; None without one."""
     start_pose: tuple[float, float, float]
+    """Where the car starts: x, y of the centre of mass and the body's yaw (m, m, rad)."""
+    start_cornering: tuple[float, float, float]
+    """How it starts moving there: yaw rate, sideslip and mean road-wheel steer (rad/s, rad,
+    rad); steady cornering at the entry speed when the path starts on a curve, else zeros."""
     speed_profile: SpeedProfile
     steer: SteerSignal
     torque_excitation: TorqueExcitation | None
@@ -134,15 +139,30 @@ def make_plan(scenario: Scenario, seed: int = 0, controller: str = "driver",
     _check_steer(sc, params, amplitude)
     fitted = _course_path(sc, course, params)
     path = fitted.path if fitted is not None else sc.reference_path()
-    start = tuple(float(v) for v in path.at(0.0)) if ref.kind == "path" else (0.0, 0.0, 0.0)
+    start, cornering = _start(sc, path, params)
     return RunPlan(
         scenario=sc, seed=seed, controller=controller, estimator=estimator, world=world,
         params=params, centreline=sc.centreline(), reference_path=path,
         cones=np.asarray(course.cones, dtype=float).reshape(-1, 2),
         course_end_x_m=course.end_x_m, course_path=fitted,
-        start_pose=start, speed_profile=SpeedProfile.of(sc),
+        start_pose=start, start_cornering=cornering, speed_profile=SpeedProfile.of(sc),
         steer=SteerSignal(sc.steer, amplitude, seed), torque_excitation=excitation,
         sine_with_dwell=sine, traffic=Traffic(sc))
+
+
+def _start(sc: Scenario, path: Path, params: VehicleParams):
+    """The start pose and motion: on a path, at its start; on a curve, in the steady state of
+    the driver's planned motion (``PlannedMotion.steady_state``) at the entry speed, so no
+    start transient from a car that enters a bend with its wheels straight."""
+    if sc.reference.kind != "path":
+        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    x, y, chi = (float(v) for v in path.at(0.0))
+    kappa = path.curvature_at(0.0)
+    if kappa == 0.0:
+        return (x, y, chi), (0.0, 0.0, 0.0)
+    motion = PlannedMotion(params, sc.road.mu, 1.0 / sc.sim.control_rate_hz)
+    beta, yaw_rate, steer = motion.steady_state(kappa, sc.speed_mps)
+    return (x, y, chi - beta), (yaw_rate, beta, steer)
 
 
 def _check_steer(sc: Scenario, params: VehicleParams, amplitude: float) -> None:

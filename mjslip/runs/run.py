@@ -19,6 +19,7 @@ import numpy as np
 
 from mjslip import controllers, estimators
 from mjslip import atomic, jsonio
+from mjslip.errors import SimulationDiverged
 from mjslip.runs import logs, metrics
 from mjslip.runs.plan import RunPlan
 from mjslip.schema import to_toml
@@ -26,9 +27,16 @@ from mjslip.sim.layout import LOG_SCHEMA
 from mjslip.sim.loop import Episode, Simulation
 from mjslip.vehicle.car import CarPhysics
 
-SUMMARY_SCHEMA = "mjslip-summary/2"
-"""Version 2: ``controller`` and ``estimator`` are records (name, description, oracle, ...)
-and ``protocol`` holds the resolved test protocol (version 1 had plain names)."""
+SUMMARY_SCHEMA = "mjslip-summary/3"
+"""Version 3: ``end`` says how the run ended (version 2 summaries were written only for runs
+that completed). Version 2: ``controller`` and ``estimator`` are records (name,
+description, oracle, ...) and ``protocol`` holds the resolved test protocol (version 1 had
+plain names)."""
+
+COMPLETED, DIVERGED, INTERRUPTED = "completed", "diverged", "interrupted"
+"""How a run ends (``summary.json``'s ``end.reason``): it ran its duration; the simulation
+diverged (a wheel off the road, a non-finite state, a MuJoCo warning: ``end.message`` names
+the time and quantity); it was interrupted (Ctrl-C, SIGTERM)."""
 
 
 def make_estimator(plan: RunPlan, car: CarPhysics):
@@ -53,11 +61,25 @@ def simulate(plan: RunPlan, on_tick=None) -> Episode:
     sim = Simulation(car, sc.sim.control_rate_hz, sc.sim.noise, plan.seed, sc.sim.timing)
     return sim.run(controllers.make(plan.controller, plan, plan.seed), plan.duration_s,
                    plan.entry_speed_mps, estimator=make_estimator(plan, car),
-                   start_pose=plan.start_pose, on_tick=on_tick)
+                   start_pose=plan.start_pose, on_tick=on_tick,
+                   cornering=plan.start_cornering)
 
 
-def summary(plan: RunPlan, episode: Episode) -> dict:
-    """The run's ``summary.json`` object."""
+def simulate_to_end(plan: RunPlan, on_tick=None) -> tuple[Episode, dict]:
+    """``simulate``, and how it ended: a run that diverges or is interrupted returns its
+    episode up to that moment, with ``{"reason": ..., "message": ...}`` (see ``COMPLETED``)."""
+    try:
+        return simulate(plan, on_tick), {"reason": COMPLETED, "message": None}
+    except SimulationDiverged as exc:
+        return exc.episode, {"reason": DIVERGED, "message": str(exc)}
+    except KeyboardInterrupt as exc:
+        if getattr(exc, "episode", None) is None or not len(exc.episode.table):
+            raise
+        return exc.episode, {"reason": INTERRUPTED, "message": "interrupted"}
+
+
+def summary(plan: RunPlan, episode: Episode, end: dict | None = None) -> dict:
+    """The run's ``summary.json`` object (``end``: how it ended; default completed)."""
     sc = plan.scenario
     estimator = (estimators.describe(estimators.resolve(plan.estimator))
                  if plan.estimator is not None else None)
@@ -85,6 +107,8 @@ def summary(plan: RunPlan, episode: Episode) -> dict:
         "lost_control": bool(scores["lost_control"]),
         "lost_control_t_s": scores["lost_control_t_s"],
         "metrics": scores,
+        "end": {**(end or {"reason": COMPLETED, "message": None}),
+                "t_s": float(episode.column("t_s")[-1])},
         "ticks": int(episode.table.shape[0]),
         "sim_time_s": episode.sim_time_s,
         "wall_time_s": episode.wall_time_s,
@@ -108,8 +132,8 @@ def write_run(out_dir: Path, plan: RunPlan, episode: Episode, info: dict,
             write_replay(tmp / REPLAY_FILE, plan, episode.poses)
         if with_plots:
             from mjslip.runs import plots  # matplotlib: only when plotting
-            plots.plot_run(log, plan, tmp)
-            plots.plot_track(log, plan, tmp)
+            plots.plot_run(log, plan, tmp, info.get("end"))
+            plots.plot_track(log, plan, tmp, info.get("end"))
         if extra is not None:
             extra(tmp)
 

@@ -299,8 +299,9 @@ class Simulation:
 
     def run(self, controller, duration_s: float, speed_mps: float, estimator=None,
             start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
-            on_tick=None) -> Episode:
-        """Drive for duration_s from start_pose (x, y, yaw), rolling at speed_mps.
+            on_tick=None, cornering: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Episode:
+        """Drive for duration_s from start_pose (x, y, yaw), rolling at speed_mps, and
+        cornering (yaw rate, sideslip, mean road-wheel steer: ``start_motion``).
 
         ``controller`` and ``estimator`` follow the contracts of
         ``mjslip.controllers`` and ``mjslip.estimators`` (both are reset
@@ -310,7 +311,7 @@ class Simulation:
         """
         car = self.car
         ticks = int(round(duration_s / self.control_dt_s)) + 1
-        car.reset(speed_mps, *start_pose)
+        car.reset(speed_mps, *start_pose, *start_motion(car, cornering))
         controller.reset()
         tick = self.ticker(ticks, estimator)
         table, control_dt = tick.table, self.control_dt_s
@@ -321,25 +322,42 @@ class Simulation:
         # The pose each row was logged at (what a video frame of row k shows), for playback.
         poses = np.empty((ticks, car.model.nq))
         start = time.perf_counter()
-        for k in range(ticks):
-            readings = dict(zip(SENSOR_COLUMNS, observe(k).tolist()))
-            if truth_too:
-                readings.update(zip(TRUTH_COLUMNS, table[k, :_N_TRUTH].tolist()))
-            estimates = estimate(k)
-            estimates = (dict(zip(outputs, estimates.tolist())) if estimates is not None
-                         else no_estimates)
-            steer_cmd, torque_cmd = controller.act(k * control_dt, readings, estimates)
-            steer_cmd, torque_cmd = finish(k, float(steer_cmd),
-                                           np.asarray(torque_cmd, dtype=np.float64))
-            car.snapshot_qpos(poses[k])
-            if on_tick is not None:
-                on_tick(k, car, table)
-            if k == ticks - 1:
-                break
-            advance(steer_cmd, torque_cmd)
+        rows = 0  # rows complete so far
+        try:
+            for k in range(ticks):
+                readings = dict(zip(SENSOR_COLUMNS, observe(k).tolist()))
+                if truth_too:
+                    readings.update(zip(TRUTH_COLUMNS, table[k, :_N_TRUTH].tolist()))
+                estimates = estimate(k)
+                estimates = (dict(zip(outputs, estimates.tolist())) if estimates is not None
+                             else no_estimates)
+                steer_cmd, torque_cmd = controller.act(k * control_dt, readings, estimates)
+                steer_cmd, torque_cmd = finish(k, float(steer_cmd),
+                                               np.asarray(torque_cmd, dtype=np.float64))
+                car.snapshot_qpos(poses[k])
+                rows = k + 1
+                if on_tick is not None:
+                    on_tick(k, car, table)
+                if k == ticks - 1:
+                    break
+                advance(steer_cmd, torque_cmd)
+        except (SimulationDiverged, KeyboardInterrupt) as exc:
+            # The log up to that moment goes with the error (SimulationDiverged.episode).
+            exc.episode = tick.episode(rows, time.perf_counter() - start)
+            exc.episode.poses = poses[:rows]
+            raise
         episode = tick.episode(ticks, time.perf_counter() - start)
         episode.poses = poses
         return episode
+
+
+def start_motion(car: CarPhysics, cornering: tuple[float, float, float]):
+    """``CarPhysics.reset``'s yaw rate, sideslip and road-wheel angles (fl, fr) for a start
+    cornering at (yaw rate, sideslip, mean road-wheel steer): the steer through the same
+    Ackermann geometry as every command."""
+    yaw_rate, sideslip, steer = cornering
+    p = car.params
+    return yaw_rate, sideslip, tuple(ackermann_rad(steer, p.wheelbase_m, p.track_m))
 
 
 def check(car: CarPhysics) -> None:

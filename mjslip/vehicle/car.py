@@ -147,15 +147,33 @@ class CarPhysics:
 
     # --- set-up -------------------------------------------------------------
     def reset(self, speed_mps: float = 0.0, x_m: float = 0.0, y_m: float = 0.0,
-              yaw_rad: float = 0.0) -> None:
-        """Put the car at rest on its suspension at a pose, rolling at a speed."""
+              yaw_rad: float = 0.0, yaw_rate_radps: float = 0.0, sideslip_rad: float = 0.0,
+              steer_rad=(0.0, 0.0)) -> None:
+        """Put the car on its suspension at a pose, rolling at a speed.
+
+        On a curve it can start cornering: turning at ``yaw_rate_radps``, its centre of
+        mass moving at ``sideslip_rad`` to the left of its heading, the front wheels at
+        ``steer_rad`` (fl, fr). Each wheel then spins at its own hub's rolling speed (the
+        outer wheels faster), so no tyre starts with a slip it would not have there.
+        """
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
         d.qpos[0:2] = x_m, y_m
         d.qpos[3:7] = np.cos(yaw_rad / 2), 0, 0, np.sin(yaw_rad / 2)
-        d.qvel[0:2] = speed_mps * np.cos(yaw_rad), speed_mps * np.sin(yaw_rad)
-        for w in WHEELS:
-            d.joint(f"{w}_spin").qvel[0] = speed_mps / self.radius_m
+        course = yaw_rad + sideslip_rad
+        d.qvel[0:2] = speed_mps * np.cos(course), speed_mps * np.sin(course)
+        d.qvel[5] = yaw_rate_radps  # the free joint's angular velocity, body frame (level)
+        for w, angle in zip(("fl", "fr"), steer_rad):
+            d.joint(f"{w}_steer").qpos[0] = angle
+            d.act[m.actuator(f"{w}_steer").actadr[0]] = angle
+        mujoco.mj_forward(m, d)
+        # Each hub's speed along its wheel's heading in the road plane, over the radius.
+        r = self._hub_xmat
+        v_world = np.einsum("wij,wj->wi", r, self._hub_vel)
+        heading = r[:, :2, 0] / np.hypot(r[:, 0, 0], r[:, 1, 0])[:, None]
+        rolling = np.sum(v_world[:, :2] * heading, axis=1)
+        for w, v in zip(WHEELS, rolling):
+            d.joint(f"{w}_spin").qvel[0] = v / self.radius_m
         self.tyre_state[:] = 0.0
         self.airborne_steps[:] = 0
         self.brake_capacity_nm[:] = 0.0

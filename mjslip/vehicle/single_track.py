@@ -63,9 +63,30 @@ class PlannedMotion:
         self.dt = dt_s
         self.reset(0.0)
 
-    def reset(self, yaw_rad: float) -> None:
+    def reset(self, yaw_rad: float, yaw_rate_radps: float = 0.0) -> None:
         self.yaw_rad = yaw_rad
-        self.yaw_rate_radps = 0.0
+        self.yaw_rate_radps = yaw_rate_radps
+
+    def steady_state(self, kappa_1pm: float, v_mps: float) -> tuple[float, float, float]:
+        """(sideslip, yaw rate, steer) of steady cornering at curvature kappa and speed v:
+        r = v kappa, the axle forces in the ratio that balances the yaw moment (a F_f = b F_r,
+        F_f + F_r = m v^2 kappa), each axle's slip angle from its curve, and the sideslip and
+        steer that give them (a demand beyond an axle's peak is held at the peak)."""
+        v = max(v_mps, 1.0)
+        lateral_n = self.m * v * v * kappa_1pm
+        length = self.a + self.b
+        f_front = float(np.clip(lateral_n * self.b / length, -self.front.peak_n,
+                                self.front.peak_n))
+        f_rear = float(np.clip(lateral_n * self.a / length, -self.rear.peak_n, self.rear.peak_n))
+        r = v * kappa_1pm
+        beta = self.b * r / v - self.rear.inverse(f_rear)
+        steer = self.front.inverse(f_front) + beta + self.a * r / v
+        return float(beta), float(r), float(steer)
+
+    def reset_steady(self, chi_rad: float, kappa_1pm: float, v_mps: float) -> None:
+        """Reset into steady cornering on course angle chi (``steady_state``)."""
+        beta, r, _ = self.steady_state(kappa_1pm, v_mps)
+        self.reset(chi_rad - beta, r)
 
     def step(self, chi_rad: float, kappa_1pm: float, v_mps: float) -> tuple[float, float]:
         """Advance one tick at course angle chi and curvature kappa; (planned yaw, steer)."""

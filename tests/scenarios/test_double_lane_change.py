@@ -30,8 +30,8 @@ from support import grid, lane_sections
 
 NAME = "double-lane-change"
 EXPECT = {"80kmh-mu1": {"passed": False, "cones_hit": 12, "lost_control": True},
-          "60kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False},
-          "59kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
+          "61kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False},
+          "60kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
           "57kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
           "50kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
           "70kmh-mu1-bmw320i": {"passed": True, "cones_hit": 0, "lost_control": False},
@@ -127,10 +127,19 @@ def test_throttle_released_at_the_course(grid_run):
 def test_no_more_lateral_acceleration_than_friction(grid_run, tools):
     assert tools.friction_utilisation(grid_run).max() <= 1.05
     # While in control; a car that has spun can hit a bump stop, and the load
-    # spike (with its tyre force) briefly exceeds mu m g.
+    # spike (with its tyre force) briefly exceeds mu m g. The bound is the tyre's own peak
+    # side force over its load on this road (the tyre law's maximum over slip angle, at the
+    # static load): mu for the seed car, 1.049 mu for the BMW's PAC2002 tyre (p_dy1).
+    from mjslip.vehicle import tyres
+    p = grid_run.params
+    law, fz0 = tyres.get(p.tyre_model), float(p.static_load_n[0])
+    mu = grid_run.scenario.road.mu
+    tan_alpha = np.tan(np.radians(np.linspace(0.0, 30.0, 601)))
+    _, fy = law.forces(np.zeros_like(tan_alpha), tan_alpha, fz0, mu, fz0, p.tyre)
+    peak = float(np.max(np.abs(fy))) / fz0
     log = grid_run.log
     in_control = np.cumprod(np.abs(log["beta_rad"]) < 0.3).astype(bool)
-    assert np.abs(log["ay_mps2"][in_control]).max() <= 1.05 * grid_run.scenario.road.mu * tools.G
+    assert np.abs(log["ay_mps2"][in_control]).max() <= 1.05 * peak * tools.G
 
 
 def test_course_entered_at_the_scenario_speed(default_run):

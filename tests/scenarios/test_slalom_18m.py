@@ -20,7 +20,7 @@ DEFAULT = Case(60.0, 1.0)
 EXPECT = {"60kmh-mu1-ideal": {"passed": False, "cones_hit": 1, "lost_control": False},
           "60kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False},
           "60kmh-mu0.8": {"passed": False, "cones_hit": 2, "lost_control": True},
-          "80kmh-mu1": {"passed": False, "cones_hit": 4, "lost_control": True},
+          "80kmh-mu1": {"passed": False, "cones_hit": 3, "lost_control": True},
           "80kmh-mu0.8": {"passed": False, "cones_hit": 2, "lost_control": True},
           "58kmh-mu1": {"passed": True, "cones_hit": 0, "lost_control": False},
           "59kmh-mu1": {"passed": False, "cones_hit": 1, "lost_control": False}}

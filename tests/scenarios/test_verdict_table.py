@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from mjslip.lab import verdicts
 from mjslip.protocols import scenario as scenario_mod
 
@@ -38,6 +40,7 @@ def test_every_registered_scenario_has_a_verdict_grid():
         assert len(set(labels)) == len(labels), (name, labels)
 
 
+@pytest.mark.slow  # every grid point, run
 def test_readme_table_is_what_the_grids_give(tools):
     rows = []
     for name, points in verdicts.GRIDS.items():

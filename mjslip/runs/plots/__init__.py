@@ -44,7 +44,7 @@ __all__ = ["SLIP_CLIP", "friction_map", "title", "overview", "wheels", "track", 
 
 # --- track.png -------------------------------------------------------------------------------
 
-def track(log, plan) -> Figure:
+def track(log, plan, end: dict | None = None) -> Figure:
     fig = Figure(figsize=(14, 6.5), layout="constrained")
     ax = fig.add_subplot()
     evs, _ = events(log, plan)
@@ -52,20 +52,21 @@ def track(log, plan) -> Figure:
     mark_points(ax, log, evs)
     frame(ax, log, plan, margin_x=20.0, margin_y=8.0)
     ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8)
-    ax.set_title(title(plan), fontsize=10)
+    ax.set_title(title(plan, end), fontsize=10)
     return fig
 
 
-def plot_run(log: dict[str, np.ndarray], plan, out_dir: Path) -> list[Path]:
-    """Write overview.png and wheels.png."""
+def plot_run(log: dict[str, np.ndarray], plan, out_dir: Path,
+             end: dict | None = None) -> list[Path]:
+    """Write overview.png and wheels.png (``end``: how the run ended, in their titles)."""
     paths = [out_dir / "overview.png", out_dir / "wheels.png"]
-    overview(log, plan).savefig(paths[0], dpi=DPI)
-    wheels(log, plan).savefig(paths[1], dpi=DPI)
+    overview(log, plan, end).savefig(paths[0], dpi=DPI)
+    wheels(log, plan, end).savefig(paths[1], dpi=DPI)
     return paths
 
 
-def plot_track(log: dict[str, np.ndarray], plan, out_dir: Path) -> Path:
+def plot_track(log: dict[str, np.ndarray], plan, out_dir: Path, end: dict | None = None) -> Path:
     """Write track.png."""
     path = out_dir / "track.png"
-    track(log, plan).savefig(path, dpi=DPI)
+    track(log, plan, end).savefig(path, dpi=DPI)
     return path

@@ -34,11 +34,15 @@ def friction_map(road) -> str:
     return f"uniform mu {road.mu:g}"
 
 
-def title(plan) -> str:
+def title(plan, end: dict | None = None) -> str:
+    """What ran, and for a run that ended early (``summary.json``'s ``end``) how it ended."""
     sc = plan.scenario
     who = f"vehicle {sc.vehicle}, controller {plan.controller}" + (
         f", estimator {plan.estimator}" if plan.estimator else "")
-    return f"{sc.name} at {sc.speed_kmh:g} km/h, {friction_map(sc.road)}, seed {plan.seed}\n{who}"
+    text = f"{sc.name} at {sc.speed_kmh:g} km/h, {friction_map(sc.road)}, seed {plan.seed}\n{who}"
+    if end is not None and end.get("reason", "completed") != "completed":
+        text += f"\nENDED EARLY ({end['reason']}): {end.get('message') or ''}"
+    return text
 
 
 def cone_hits(log, plan) -> np.ndarray:

@@ -28,7 +28,7 @@ def beta_unwrapped_deg(log, column: str = "beta_rad") -> np.ndarray:
     return out
 
 
-def overview(log, plan) -> Figure:
+def overview(log, plan, end: dict | None = None) -> Figure:
     t = log["t_s"]
     evs, notes = events(log, plan)
     traffic = len(plan.traffic) > 0
@@ -87,7 +87,7 @@ def overview(log, plan) -> Figure:
     for a in axes[-1:] if traffic else axes[-2:]:
         a.set_xlabel("t [s]")
     events_legend(fig, evs, notes)
-    fig.suptitle(title(plan))
+    fig.suptitle(title(plan, end))
     return fig
 
 

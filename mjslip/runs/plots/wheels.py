@@ -34,7 +34,7 @@ WHEEL_PANELS = (("slip_ratio_{w}", 1.0, "slip ratio [-]"),
                 ("fz_{w}_n", 1e-3, "Fz [kN]"), ("mu_{w}", 1.0, "mu under the wheel [-]"))
 
 
-def wheels(log, plan) -> Figure:
+def wheels(log, plan, end: dict | None = None) -> Figure:
     t = log["t_s"]
     evs, notes = events(log, plan)
     moving = np.hypot(log["vx_mps"], log["vy_mps"]) > metrics.MOVING_SPEED_MPS
@@ -67,7 +67,7 @@ def wheels(log, plan) -> Figure:
     fig.legend(handles=handles, loc="outside right upper", fontsize=9, title="slip not drawn\n"
                f"below {metrics.MOVING_SPEED_MPS:g} m/s", title_fontsize=8)
     events_legend(fig, evs, notes)
-    fig.suptitle(title(plan))
+    fig.suptitle(title(plan, end))
     return fig
 
 

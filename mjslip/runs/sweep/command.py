@@ -22,8 +22,8 @@ def _names(flag: str, text: str | None) -> list[str] | None:
 
 
 def cmd_sweep(args) -> int:
-    # Imported here: the parser is built for every command, the sweep's parts only for this one.
-    from mjslip.runs.sweep.executor import repair_only, sweep
+    # Imported here: the parser is built for every command, the sweep's parts only for this
+    # one, and the executor's (the simulation's) only once the grid is checked.
     from mjslip.runs.sweep.grid import grid_points, parse_floats, parse_seeds
     if not args.out.strip():
         raise UserError("--out '': an empty path; name the sweep's directory")
@@ -31,6 +31,7 @@ def cmd_sweep(args) -> int:
         if not args.repair:
             raise UserError("sweep: no scenario given (give one or more, or --repair alone "
                             "to rebuild a sweep directory's manifest)")
+        from mjslip.runs.sweep.executor import repair_only
         report = repair_only(args.out)
         if args.json:
             print(jsonio.dumps(report, indent=2))
@@ -46,6 +47,7 @@ def cmd_sweep(args) -> int:
     points = grid_points(args.scenarios, speeds, mus, seeds, args.set,
                          _names("--controllers", args.controllers), estimators,
                          _names("--vehicles", args.vehicles), _names("--noise", args.noise))
+    from mjslip.runs.sweep.executor import sweep
     try:
         summary = sweep(args.out, points, workers=args.workers, progress=not args.quiet,
                         echo=not args.quiet, repair=args.repair, engine=args.engine,

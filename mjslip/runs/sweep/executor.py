@@ -353,7 +353,10 @@ def sweep(out_dir: str | Path, points: list[GridPoint], workers: int = 1,
             manifest.set(entry(point, result))
             manifest.save()
             counts["ran"] += 1
-            show.update(counts["errors"], f"{point.id} {result['status']}")
+            status = result["status"]
+            if status == "ok" and (result.get("metrics") or {}).get("lost_control"):
+                status = "ok, lost control"
+            show.update(counts["errors"], f"{point.id} {status}")
 
         restore = _on_ctrl_c(stop)
         try:
