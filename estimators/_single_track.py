@@ -11,10 +11,10 @@ equations are in ``estimators/ekf.py``'s docstring.
 ``car`` packs the car: [m, Iz, a, b, h, Fz0 front, Fz0 rear (per tyre),
 wheel radius]. A learned tyre arrives folded (``MLP.folded``): features
 [tan alpha, Fz / Fz0 (, mu)] clipped to [lo, hi], hidden ``tanh(A1 [x;
-1])``, output ``A2 [t; 1]`` = Fy / (Fz m), the force in units of the friction m (the
-friction estimate mu with the mu feature, else ``friction``: the largest Fy / Fz it was
-trained on), held within [-1, 1]: a learned tyre never exceeds the friction by
-construction; ``a1`` with zero rows means the tyre law.
+1])``, output ``A2 [t; 1]`` = Fy / (Fz m), the force in units of m = ``friction`` times
+the friction estimate mu (with the mu feature; without it, ``friction`` alone), held within
+[-1, 1]: a learned tyre never gives more than m Fz, by construction (``friction``: the
+largest ratio its training data showed); ``a1`` with zero rows means the tyre law.
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def ekf_step_for(model):
         fy1 = network_force(tan_alpha, load, mu, a1, a2, lo, hi, has_mu, feat, hidden)
         fy2 = network_force(-tan_alpha, load, mu, a1, a2, lo, hi, has_mu, feat, hidden)
         ratio = min(max(0.5 * (fy1 - fy2), -1.0), 1.0)
-        return 0.0, ratio * (mu if has_mu else friction) * fz
+        return 0.0, ratio * friction * (mu if has_mu else 1.0) * fz
 
     @njit
     def single_track(vy, r, delta, vx, ax, mu, omega_f, omega_r, combined, car, tyre,

@@ -10,12 +10,15 @@ balance of the single-track model (``vy' = ay - r vx``, ``Iz r' = a Fyf -
 b Fyr``; mass, inertia and geometry are easy to measure), and a network
 learns the part that is not: the tyre's lateral characteristic in units of the friction,
 
-    (tan alpha, Fz / Fz0, mu)  ->  Fy / (mu Fz),
+    (tan alpha, Fz / Fz0, mu)  ->  Fy / (f mu Fz),
 
-held within [-1, 1], so the learned tyre never gives more than mu Fz, by construction, on
-any input (a network that was left free once gave Fy / Fz = 0.76 at mu 0.6 on another
-machine's training). Without the mu feature (``--no-mu``) the unit is the largest
-|Fy / Fz| of the training rows.
+held within [-1, 1], so the learned tyre never gives more than f mu Fz, by construction,
+on any input (a network that was left free once gave Fy / Fz = 0.76 at mu 0.6 on another
+machine's training). f is the largest |Fy| / (mu Fz) of the training rows: 1.0 when the
+friction estimate was right, more when it read low (a seed whose estimate is 0.54 on a 0.6
+road needs 1.12, and a bound at the estimate itself made the filter miss the sideslip by 1-5
+deg on such seeds). Without the mu feature (``--no-mu``) the unit is the largest |Fy / Fz|
+of the training rows.
 
 A tyre's characteristic is a property of the tyre, not of the manoeuvre:
 a slalom and a 90-degree turn at the same slip angle, load and friction
@@ -110,7 +113,7 @@ class LearnedTyreEKF(SingleTrackEKF):
         self.friction = 1.0
 
     def _use(self, network: MLP, friction: float = 1.0) -> None:
-        """The learned tyre; ``friction``: its force unit without the mu feature."""
+        """The learned tyre; ``friction``: f, its force unit (module doc)."""
         self.network = network
         self.friction = float(friction)
         a1, a2 = network.folded()
@@ -131,7 +134,7 @@ class LearnedTyreEKF(SingleTrackEKF):
             return net.predict(np.clip(x, net.x_norm.lo, net.x_norm.hi)).ravel()
 
         ratio = np.clip(0.5 * (n(tan_alpha) - n(-tan_alpha)), -1.0, 1.0)
-        unit = mu.ravel() if self._has_mu else self.friction
+        unit = self.friction * (mu.ravel() if self._has_mu else 1.0)
         return (ratio * unit).reshape(tan_alpha.shape)
 
     def step(self, x: np.ndarray) -> np.ndarray:
@@ -147,7 +150,7 @@ class LearnedTyreEKF(SingleTrackEKF):
         x, y = tyre_rows([(ep, fz0) for ep in episodes], stride, self._has_mu)
         if len(x) < 20:
             raise ValueError("too few training rows (need episodes that move)")
-        friction = 1.0 if self._has_mu else float(np.max(np.abs(y)))
+        friction = float(np.max(np.abs(y)))
         t0 = time.perf_counter()
         result = train.fit(x, y / friction, seed=seed, n_hidden=self.hidden,
                            n_restarts=restarts)

@@ -355,15 +355,19 @@ def test_learned_tyre_approximates_the_tyre_law(context):
 
 @pytest.mark.parametrize("which", ["shipped", "small"])
 def test_the_learned_tyre_never_exceeds_the_friction(which, trained, context):
-    """|Fy| <= mu Fz on every input, inside the training range and far outside it (slip
-    angles to 60 deg, loads from 0 to 4 static, mu from 0.1 to 1.2), by construction: for
-    the shipped tyre and for one learned from three short episodes (which has not seen most
-    of that range), and in the compiled filter as in numpy."""
+    """|Fy| <= f mu Fz on every input, inside the training range and far outside it (slip
+    angles to 60 deg, loads from 0 to 4 static, mu from 0.1 to 1.2), by construction, f the
+    largest |Fy| / (mu Fz) in the training data (1 when the friction estimate was right):
+    for the shipped tyre and for one learned from three short episodes (which has not seen
+    most of that range)."""
     est = estimators.make("ekf-nn", context) if which == "shipped" else trained["ekf-nn"]
+    # The shipped tyre's data had its estimate of mu near the road's (f near 1); the small
+    # one saw only gentle driving, and holds a tyre at the largest force it saw.
+    assert (0.9 if which == "shipped" else 0.1) <= est.friction <= 1.2
     tan_alpha, load, mu = np.meshgrid(np.tan(np.radians(np.linspace(-60, 60, 61))),
                                       np.linspace(0.0, 4.0, 9), np.linspace(0.1, 1.2, 12))
     ratio = est.lateral_force_ratio(tan_alpha, load, mu)
-    assert np.all(np.abs(ratio) <= mu + 1e-12)
+    assert np.all(np.abs(ratio) <= est.friction * mu + 1e-12)
     # It is a tyre, not a bound at zero (the small one saw little slip: a flatter tyre).
     assert np.abs(ratio).max() > (0.5 if which == "shipped" else 0.2) * mu.max()
 

@@ -181,3 +181,12 @@ def test_the_written_out_jacobian_is_the_residuals_derivative():
         up, down = model._f_g(p + step, phi), model._f_g(p - step, phi)
         numeric[:, i] = ((up[0] + up[1] * u) - (down[0] + down[1] * u)) / (2 * h)
     np.testing.assert_allclose(jac, numeric, rtol=1e-6, atol=1e-8)
+
+
+def test_the_controller_bench_steps_every_shipped_loop():
+    """``mjslip bench``'s controller_step runs the shipped loops of the default car: the
+    three it was identified with, one time per tick."""
+    from mjslip.lab import bench_learning
+    out = bench_learning.controller_step()
+    assert out["controller_step_loops"] == ["traction", "braking", "yaw"]
+    assert out["controller_step_us"] > 0.0

@@ -192,3 +192,28 @@ def test_the_batched_law_of_the_car_loops_is_the_single_law_row_by_row():
     batch = ctl.control_batch(ys, us, ws, 0.3)
     one = [ctl.control(ys[i], us[i], 0.3, w=ws[i]) for i in range(5)]
     np.testing.assert_allclose(batch, one, rtol=0, atol=1e-12)
+
+
+def test_the_experiments_scores_of_a_run_and_their_medians():
+    """One of the slip-control experiment's runs (the driver braking from 60 km/h on mu 0.6,
+    two seeds): its stop is longer than v0^2 / (2 mu g) plus the brakes' 80 ms build-up, and
+    shorter than a stop at 0.7 mu g (locked wheels give about 0.9 mu); the medians over the
+    seeds are the hand-computed ones."""
+    from mjslip.lab.slip_control import experiment, report
+    rows = [experiment.score_run(("straight-braking", 60.0, 0.6, seed, "driver", None,
+                                  "seed000")) for seed in (0, 1)]
+    for row in rows:
+        assert row["error"] is None and row["feedback"] == "estimated"
+        v0 = row["brake_speed_mps"]
+        assert v0 == pytest.approx(60.0 / 3.6, rel=0.01)
+        build_up = v0 * 0.08
+        assert build_up + v0 ** 2 / (2 * 0.6 * 9.81) < row["stopping_distance_m"]
+        assert row["stopping_distance_m"] < build_up + v0 ** 2 / (2 * 0.7 * 0.6 * 9.81)
+    [entry] = experiment.medians(rows)
+    stops = sorted(r["stopping_distance_m"] for r in rows)
+    assert entry["seeds"] == 2
+    assert entry["stopping_distance_m"] == {"median": (stops[0] + stops[1]) / 2,
+                                            "min": stops[0], "max": stops[1]}
+    assert report._fmt({"median": 2.0, "min": 1.0, "max": 3.0}) == "2 [1, 3]"
+    assert report._fmt({"median": 2.0, "min": 2.0, "max": 2.0}) == "2"
+    assert report._fmt(None) == "-"

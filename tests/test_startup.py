@@ -68,3 +68,12 @@ def test_compiled_code_is_cached_and_reused_across_processes(tmp_path):
     assert "mjslip: compiling" not in second.stderr
     assert "data saved" not in second.stdout + second.stderr, "a process compiled again"
     assert "data loaded" in second.stdout + second.stderr
+
+
+def test_the_start_up_bench_times_a_command_and_names_a_wrong_exit():
+    from mjslip.errors import UserError
+    from mjslip.lab import bench_startup
+    assert bench_startup._timed(["scenarios"]) > 0.0
+    assert bench_startup._timed(bench_startup.REFUSED, expect=2) > 0.0
+    with pytest.raises(UserError, match=r"`mjslip run no-such-scenario` exited 2 \(expected 0\)"):
+        bench_startup._timed(bench_startup.REFUSED)
