@@ -253,7 +253,7 @@ def _markdown(t: dict, grid, shown, quick: bool) -> str:
     lines += ["", "Episodes left out because the car lost control (|beta| > 30 deg, or heading "
               "more than 90 deg off the path), over all seeds and frictions; the ids are in "
               "`tables.json`. Beyond the speeds `mjslip limit` finds for the cone courses "
-              "(on mu 1: the 18 m slalom 58 km/h, the 36 m slalom 102 km/h, ISO 3888-1 "
+              "(on mu 1: the 18 m slalom 58 km/h, the 36 m slalom 103 km/h, ISO 3888-1 "
               "88 km/h, for this car), their optimised paths ask more lateral acceleration "
               "than the tyres give and the driver, who has no stability control, spins. "
               "Seed 001 drove these grids in CarMaker and reports no such loss.", "",
