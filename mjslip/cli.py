@@ -6,7 +6,8 @@ simulation diverged (one line naming time and quantity; nothing written).
 
 ``render`` and ``run --video`` set ``MUJOCO_GL=egl`` when it is unset, before
 anything imports mujoco (the commands import lazily), so they render
-headless; ``view`` needs a display (DISPLAY or WAYLAND_DISPLAY).
+headless; ``view`` needs a display (DISPLAY or WAYLAND_DISPLAY); every command that
+draws nothing sets ``MUJOCO_GL=disable`` when it is unset (no GL library is loaded).
 """
 
 from __future__ import annotations
@@ -777,7 +778,18 @@ def main(argv: list[str] | None = None) -> int:
     reproducible.pin()  # before numpy loads: the same numbers on every machine
     try:
         args = build_parser().parse_args(argv)
-        return args.func(args)
+        renders = args.func in (cmd_render, cmd_view, cmd_bench) or getattr(args, "video", False)
+        # A command that draws nothing loads no GL (MuJoCo's GLFW import: 0.15 s of every
+        # start-up); one that renders chooses its backend itself. Restored after the command
+        # (for a caller that runs several in one process).
+        before = os.environ.get("MUJOCO_GL")
+        if not renders and before is None:
+            os.environ["MUJOCO_GL"] = "disable"
+        try:
+            return args.func(args)
+        finally:
+            if not renders and before is None:
+                os.environ.pop("MUJOCO_GL", None)
     except UserError as exc:
         print(f"mjslip: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR

@@ -1,5 +1,6 @@
-"""Sweeps that survive their parent being killed (issue 12, item 1): the lock belongs to the
-parent alone and records it, workers die with it, SIGTERM is handled like Ctrl-C."""
+"""Sweeps that survive their parent being killed: the lock belongs to the parent alone and
+records it, workers die with it, SIGTERM is handled like Ctrl-C, a killed worker costs no
+episode."""
 
 from __future__ import annotations
 
@@ -92,5 +93,8 @@ def test_a_killed_worker_costs_no_episode(tmp_path):
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
     assert "6 ok" in err and "0 errors" in err
+    # The pool rebuilt after the death ends its other workers with SIGTERM: they end (they
+    # once ran the parent's inherited handler instead, said "interrupted" and the sweep hung).
+    assert "interrupted" not in err
     ids = episodes_ok(out)
     assert len(ids) == 6 == len(set(ids))

@@ -21,12 +21,15 @@ LOCK_FILE = ".lock"
 
 
 def _worker_init(lock_fd: int, parent_pid: int) -> None:
-    """A worker leaves Ctrl-C to the parent (which lets running episodes finish), drops its
+    """A worker leaves Ctrl-C to the parent (which lets running episodes finish), ends on
+    SIGTERM (the parent's handler, inherited by the fork, would only set a flag: a pool
+    rebuilt after a worker's death waited forever for the others to end), drops its
     inherited copy of the lock (the parent's alone holds it), and dies with the parent
     (Linux's parent-death signal): a sweep killed with SIGKILL leaves no orphans holding
     its directory."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         os.close(lock_fd)
     except OSError:
