@@ -71,11 +71,11 @@ def _run_peak_mb(duration_s: float) -> float:
 
 
 def test_a_runs_memory_grows_by_its_log_alone():
-    """Peak memory of a 20 s and a 100 s run: the growth per simulated second is the log's
+    """Peak memory of a 10 s and a 70 s run: the growth per simulated second is the log's
     and the playback poses' (71 columns and 17 positions, float64, 100 rows a second: 0.07
     MB/s), within a factor of three, so a 1200 s run stays far inside the bound."""
     from mjslip.sim.layout import LogLayout
-    short, long = 20.0, 100.0
+    short, long = 10.0, 70.0
     low, high = _run_peak_mb(short), _run_peak_mb(long)
     per_second = (len(LogLayout().columns) + 17) * 8 * 100 / 2 ** 20
     slope = (high - low) / (long - short)

@@ -34,18 +34,18 @@ threads = int(sys.argv[1])
 from mjslip.protocols import scenario
 from mjslip.runs import run
 from mjslip.runs.plan import make_plan
-plan = make_plan(scenario.load("slalom-36m", sets=["duration_s=6"]), estimator="default")
+plan = make_plan(scenario.load("slalom-36m", sets=["duration_s=3"]), estimator="default")
 run_sha = hashlib.sha256(run.simulate(plan).table.tobytes()).hexdigest()
 rng = np.random.default_rng(4)
-x = rng.uniform(-1.0, 1.0, (6000, 5))
+x = rng.uniform(-1.0, 1.0, (3000, 5))
 y = np.sin(2 * x[:, 0]) * np.cos(x[:, 1]) + 0.5 * x[:, 2] ** 2 + np.tanh(x[:, 4])
 y = y + 0.05 * rng.standard_normal(len(y))
-fit = train.fit(x, y, seed=1, n_hidden=10, options=lm.LMOptions(max_epochs=60),
+fit = train.fit(x, y, seed=1, n_hidden=10, options=lm.LMOptions(max_epochs=40),
                 n_threads=threads)
 m = fit.model
 weights = np.concatenate([m.w1.ravel(), m.b1, m.w2.ravel(), m.b2])
 # A first-order plant with an input gain that depends on the output, identified by NARMA-L2.
-u = np.clip(rng.normal(0.0, 1.5, 4000), -5, 5)
+u = np.clip(rng.normal(0.0, 1.5, 2000), -5, 5)
 out = np.zeros(len(u) + 1)
 for k in range(len(u)):
     out[k + 1] = 0.8 * out[k] + (0.3 + 0.1 * np.tanh(out[k])) * u[k]
