@@ -21,9 +21,10 @@ with mu the friction sensor's estimate (the usual stability-control reference: R
 Vehicle Dynamics and Control, 2nd ed., section 8.4). The loop's law steers to that yaw rate.
 
 The feedback is the running estimator's ``slip_ratio_hat_*`` and the gyro's yaw rate; the
-controllers ask for ``wheel-kf`` (each wheel's rotational dynamics with the applied torques:
-no learned model, so it serves every car) when the run names no estimator
-(``default_estimator``).
+controllers ask for ``default`` when the run names no estimator (``default_estimator``): its
+slip ratios are ``wheel-kf-nn``'s (each wheel's rotational dynamics with the applied torques
+and a learned tyre) on a car with a trained model, ``wheel-kf``'s (no learned part) on
+another.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from mjslip.vehicle.params import FRONT
 MIN_SPEED_MPS = 3.0
 YAW_FRICTION_SHARE = 0.85
 SLIP_COLUMNS = tuple(f"slip_ratio_hat_{w}" for w in WHEELS)
-DEFAULT_ESTIMATOR = "wheel-kf"
+DEFAULT_ESTIMATOR = "default"
 
 
 def understeer_gradient(params) -> float:
@@ -71,15 +72,15 @@ def require_slip_estimates(plan, controller: str) -> None:
     name = plan.estimator or DEFAULT_ESTIMATOR  # a plan built for another controller
     if SLIP_COLUMNS[0] not in estimators.resolve(name).outputs:
         raise UserError(f"controller {controller}: estimator {name!r} gives no slip "
-                        "ratios to feed back; use one with slip_ratio_hat_* (default, wheel-kf, "
-                        "narx-slip, oracle)")
+                        "ratios to feed back; use one with slip_ratio_hat_* (default, "
+                        "wheel-kf-nn, wheel-kf, narx-slip, oracle)")
 
 
 def slip_estimates(estimates, controller: str) -> np.ndarray:
     """The four estimated slip ratios (UserError when the run's estimator gives none)."""
     if SLIP_COLUMNS[0] not in estimates:
         raise UserError(f"controller {controller}: the estimator gives no slip ratios (use "
-                        "one with slip_ratio_hat_*, e.g. default, wheel-kf or oracle)")
+                        "one with slip_ratio_hat_*, e.g. default, wheel-kf-nn, wheel-kf or oracle)")
     return np.array([estimates[c] for c in SLIP_COLUMNS])
 
 

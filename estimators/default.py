@@ -3,8 +3,10 @@
 Sideslip from ``ekf-nn`` (the single-track filter with a learned tyre, its model shipped
 in ``estimators/models/``; the README says how it was trained and how to reproduce it),
 or, on a car no ``ekf-nn`` model was trained for, from ``ekf`` (the same filter with the
-car's own tyre law); slip ratios from ``wheel-kf`` (each wheel's rotational dynamics with
-the applied torques).
+car's own tyre law); slip ratios from ``wheel-kf-nn`` (each wheel's rotational dynamics with
+the applied torques and a learned longitudinal tyre), or, on a car no ``wheel-kf-nn`` model
+was trained for, from ``wheel-kf`` (the same filter without a tyre: the road's torque a
+random walk).
 One estimator so that a controller that wants both gets both; the slip controllers feed
 back its slip ratios and the stability control its sideslip.
 """
@@ -16,27 +18,24 @@ import numpy as np
 from mjslip.errors import UserError
 from mjslip.estimators import Estimator, EstimatorContext, make, register
 from mjslip.estimators.ekf import LATERAL_INPUTS, WHEEL_SPEEDS
-from mjslip.estimators.wheel_slip import WheelKf
+from mjslip.estimators.wheel_kf_nn import WheelKfNn
 
-SIDESLIP, SIDESLIP_UNTRAINED, SLIP = "ekf-nn", "ekf", "wheel-kf"
+SIDESLIP, SIDESLIP_UNTRAINED, SLIP, SLIP_UNTRAINED = "ekf-nn", "ekf", "wheel-kf-nn", "wheel-kf"
 
 
 @register
 class Default(Estimator):
     name = "default"
-    description = ("ekf-nn for sideslip (ekf on a car it was not trained for) and wheel-kf for "
-                   "the slip ratios")
+    description = ("ekf-nn for sideslip and wheel-kf-nn for the slip ratios (ekf and wheel-kf on "
+                   "a car they were not trained for)")
     oracle = False
-    inputs = tuple(dict.fromkeys(LATERAL_INPUTS + WHEEL_SPEEDS + WheelKf.inputs))
-    outputs = ("beta_hat_rad",) + WheelKf.outputs
+    inputs = tuple(dict.fromkeys(LATERAL_INPUTS + WHEEL_SPEEDS + WheelKfNn.inputs))
+    outputs = ("beta_hat_rad",) + WheelKfNn.outputs
 
     def __init__(self, context: EstimatorContext):
         super().__init__(context)
-        try:
-            sideslip = make(SIDESLIP, context)
-        except UserError:  # no model trained for this car: the filter on its own tyre law
-            sideslip = make(SIDESLIP_UNTRAINED, context)
-        self._parts = [sideslip, make(SLIP, context)]
+        self._parts = [_trained_or(SIDESLIP, SIDESLIP_UNTRAINED, context),
+                       _trained_or(SLIP, SLIP_UNTRAINED, context)]
         self._cols = [np.array([self.inputs.index(c) for c in part.inputs])
                       for part in self._parts]
         self._out = np.zeros(len(self.outputs))
@@ -54,3 +53,11 @@ class Default(Estimator):
         inputs = np.asarray(inputs, dtype=np.float64)
         return np.hstack([part.predict(inputs[:, cols])
                           for part, cols in zip(self._parts, self._cols)])
+
+
+def _trained_or(trained: str, untrained: str, context: EstimatorContext) -> Estimator:
+    """The trained estimator's shipped model of this car, else the untrained one."""
+    try:
+        return make(trained, context)
+    except UserError:  # no model trained for this car
+        return make(untrained, context)

@@ -52,7 +52,6 @@ combination the NN3 protocol never shows, and the network extrapolated).
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
@@ -148,15 +147,9 @@ class LearnedTyreEKF(SingleTrackEKF):
 
         fz0 = self.context.params.static_load_n
         x, y = tyre_rows([(ep, fz0) for ep in episodes], stride, self._has_mu)
-        if len(x) < 20:
-            raise ValueError("too few training rows (need episodes that move)")
-        friction = float(np.max(np.abs(y)))
-        t0 = time.perf_counter()
-        result = train.fit(x, y / friction, seed=seed, n_hidden=self.hidden,
-                           n_restarts=restarts)
-        self._use(result.model, friction)
-        self.record = {"seed": seed, "restarts": restarts, "stride": stride, "rows": int(len(x)),
-                       "train_time_s": time.perf_counter() - t0, **train.fit_record(result)}
+        model, friction, self.record = train.fit_bounded(x, y, seed, self.hidden, restarts,
+                                                         stride=stride)
+        self._use(model, friction)
         return self.record
 
     def to_arrays(self):

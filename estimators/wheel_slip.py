@@ -70,6 +70,7 @@ class WheelKf(Estimator):
         self._offset = half * np.array([-1.0, 1.0, -1.0, 1.0])  # left wheels inside a left turn
         self._front = FRONT.astype(np.float64)
         self._a = p.cg_to_front_axle_m
+        self._motor = np.array([p.wheel_power_max_w, p.wheel_speed_max_radps])
         self._gain = float(-np.expm1(-dt / SPEED_TIME_CONSTANT_S))
         self._q = FORCE_WALK_NM_PER_SQRT_S ** 2 * dt
         self._r = WHEEL_SPEED_SIGMA_RADPS ** 2
@@ -84,19 +85,49 @@ class WheelKf(Estimator):
     def step(self, x: np.ndarray) -> np.ndarray:
         self._v = _step(np.asarray(x, dtype=np.float64), self._x, self._p, self._v, self._out,
                         self._dt, self._radius, self._inertia, self._offset, self._front,
-                        self._a, self._gain, self._q, self._r, TORQUE_SHARE, TORQUE_SPREAD)
+                        self._a, self._gain, self._q, self._r, TORQUE_SHARE, TORQUE_SPREAD,
+                        self._motor)
         return self._out
 
 
 @njit
+def _ground_speed(v, vx, ax, dt, gain):
+    """The speed sensor smoothed by the accelerometer (complementary filter; NaN: first)."""
+    return vx if np.isnan(v) else v + gain * (vx - (v + ax * dt)) + ax * dt
+
+
+@njit
+def _delivered(drive, omega, motor):
+    """The drive torque the motor delivers at the measured spin rate: its controller's torque
+    within the power limit (power / spin rate), none past its top speed (``motor``: the
+    power in W and the top speed in rad/s, as the car's motor has them)."""
+    omega = abs(omega)
+    return 0.0 if omega >= motor[1] else min(drive, motor[0] / max(omega, 1e-6))
+
+
+@njit
+def _wheel_speed(v, yaw_rate, steer, offset, front, a):
+    """The speed over ground of a wheel along its heading (the module doc)."""
+    v_wheel = v + yaw_rate * offset
+    if front > 0:
+        v_wheel = v_wheel * np.cos(steer) + a * yaw_rate * np.sin(steer)
+    return v_wheel
+
+
+@njit
+def _slip(omega, radius, v, v_wheel):
+    return 0.0 if v < MIN_SPEED_MPS else (omega * radius - v_wheel) / max(v_wheel, 0.5)
+
+
+@njit
 def _step(x, state, cov, v, out, dt, radius, inertia, offset, front, a, gain, q, r, share,
-          spread):
+          spread, motor):
     """One tick of every wheel's filter (in place); returns the smoothed speed."""
     omega_meas, vx, ax, yaw_rate, steer = x[0:4], x[4], x[5], x[6], x[7]
     drive, brake = x[8:12], x[12:16]
-    v = vx if np.isnan(v) else v + gain * (vx - (v + ax * dt)) + ax * dt
+    v = _ground_speed(v, vx, ax, dt, gain)
     for w in range(4):
-        torque = drive[w] - brake[w]
+        torque = _delivered(drive[w], omega_meas[w], motor) - brake[w]
         if np.isnan(state[w, 0]):
             state[w, 0], state[w, 1], state[w, 2] = omega_meas[w], torque, torque
             cov[w, 0, 0], cov[w, 0, 1], cov[w, 1, 0], cov[w, 1, 1] = r, 0.0, 0.0, 1e8
@@ -111,24 +142,25 @@ def _step(x, state, cov, v, out, dt, radius, inertia, offset, front, a, gain, q,
         p00, p01, p11 = cov[w, 0, 0], cov[w, 0, 1], cov[w, 1, 1]
         p11 += (spread * change) ** 2
         # P = A P A' + Q with A = [[1, -k], [0, 1]].
-        n00 = p00 - 2 * k * p01 + k * k * p11
-        n01 = p01 - k * p11
-        n11 = p11 + q
-        # Update on the measured omega.
-        s = n00 + r
-        g0, g1 = n00 / s, n01 / s
-        innovation = omega_meas[w] - omega
-        state[w, 0] = max(omega + g0 * innovation, 0.0)
-        state[w, 1] = state[w, 1] + g1 * innovation
-        cov[w, 0, 0] = (1 - g0) * n00
-        cov[w, 0, 1] = (1 - g0) * n01
-        cov[w, 1, 0] = cov[w, 0, 1]
-        cov[w, 1, 1] = n11 - g1 * n01
-        v_wheel = v + yaw_rate * offset[w]
-        if front[w] > 0:
-            v_wheel = v_wheel * np.cos(steer) + a * yaw_rate * np.sin(steer)
-        if v < MIN_SPEED_MPS:
-            out[w] = 0.0
-        else:
-            out[w] = (state[w, 0] * radius - v_wheel) / max(v_wheel, 0.5)
+        _update(state, cov, w, omega, omega_meas[w], 1.0, -k, p00, p01, p11, 0.0, q, r)
+        out[w] = _slip(state[w, 0], radius, v,
+                       _wheel_speed(v, yaw_rate, steer, offset[w], front[w], a))
     return v
+
+
+@njit
+def _update(state, cov, w, omega, measured, a00, a01, p00, p01, p11, q_omega, q_force, r):
+    """Propagate the covariance by A = [[a00, a01], [0, 1]] (plus Q), then correct the
+    predicted (omega, F) of wheel w on its measured speed (omega held >= 0)."""
+    n00 = a00 * a00 * p00 + 2 * a00 * a01 * p01 + a01 * a01 * p11 + q_omega
+    n01 = a00 * p01 + a01 * p11
+    n11 = p11 + q_force
+    s = n00 + r
+    g0, g1 = n00 / s, n01 / s
+    innovation = measured - omega
+    state[w, 0] = max(omega + g0 * innovation, 0.0)
+    state[w, 1] = state[w, 1] + g1 * innovation
+    cov[w, 0, 0] = (1 - g0) * n00
+    cov[w, 0, 1] = (1 - g0) * n01
+    cov[w, 1, 0] = cov[w, 0, 1]
+    cov[w, 1, 1] = n11 - g1 * n01

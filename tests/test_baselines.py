@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mjslip import estimators
 from mjslip.constants import WHEELS
 from mjslip.protocols.scenario import load
 from mjslip.runs import metrics, run
@@ -53,5 +54,22 @@ def test_the_default_slip_estimate_beats_the_kinematic_formula(braking):
 def test_slip_baselines_feed_back_the_default_estimator(braking):
     for controller in ("abs-rules", "pid"):
         plan, log, _ = braking[controller]
-        assert plan.estimator == "wheel-kf"
+        assert plan.estimator == "default"
         assert "slip_ratio_hat_fl" in log
+
+
+def test_the_learned_tyre_lowers_the_slip_error_of_the_abs_stop(braking):
+    """abs-rules' stop on mu 0.3 from 100 km/h (seed 0, default sensors): the running estimate
+    (``default``: ``wheel-kf-nn`` on this car) against ``wheel-kf`` on the same readings,
+    above 5 m/s: at least 20 % lower RMS error, |bias| within the goal's 0.003."""
+    plan, log, _ = braking["abs-rules"]
+    assert plan.estimator == "default"
+    truth = np.array([log[f"slip_ratio_{w}"] for w in WHEELS])
+    estimate = np.array([log[f"slip_ratio_hat_{w}"] for w in WHEELS])
+    plain = estimators.make("wheel-kf", estimators.EstimatorContext(plan.params,
+                                                                   plan.control_dt_s))
+    without = plain.predict(estimators.inputs_of(log, plain.inputs)).T
+    fast = log["vx_mps"] > 5.0
+    rms = lambda e: float(np.sqrt(np.mean(e[:, fast] ** 2)))  # noqa: E731
+    assert rms(estimate - truth) < 0.8 * rms(without - truth)
+    assert abs((estimate - truth)[:, fast].mean()) <= 0.003

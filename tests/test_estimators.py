@@ -155,14 +155,14 @@ def trained(data, context):
     train, _ = data
     out = {}
     for name, options in (("mlp", {"stride": 4}), ("ekf-nn", {"stride": 40}),
-                          ("narx-slip", {"stride": 20})):
+                          ("narx-slip", {"stride": 20}), ("wheel-kf-nn", {"stride": 20})):
         est = estimators.REGISTRY.get(name)(context)
         est.fit(train.episodes, seed=0, **options)
         out[name] = est
     return out
 
 
-@pytest.mark.parametrize("name", ["mlp", "ekf-nn", "narx-slip"])
+@pytest.mark.parametrize("name", ["mlp", "ekf-nn", "narx-slip", "wheel-kf-nn"])
 def test_save_load_round_trip_gives_identical_predictions(name, trained, data, context,
                                                           tmp_path):
     _, test = data
@@ -388,7 +388,7 @@ def test_narx_slip_tracks_the_true_slip_ratio(data, context):
 def test_the_shipped_models_load_and_describe_themselves(context, capsys):
     code, stdout, _ = run_cli(capsys, "estimators", "--json")
     rows = {r["name"]: r for r in strict_json(stdout)}
-    for name in ("mlp", "ekf-nn", "narx-slip"):
+    for name in ("mlp", "ekf-nn", "narx-slip", "wheel-kf-nn"):
         assert rows[name]["trainable"]
         est = estimators.make(name, context)
         assert est.record, name  # the training record travels with the model

@@ -104,7 +104,7 @@ def test_slip_controllers_run_on_estimates_unless_the_oracle_is_named(accel_runs
     plan, summary = accel_runs["narma-l2", None]
     assert plan.estimator == car_loops.DEFAULT_ESTIMATOR
     assert summary["estimator"]["oracle"] is False
-    assert summary["estimator"]["name"] == "wheel-kf"
+    assert summary["estimator"]["name"] == "default"
     _, oracle = accel_runs["narma-l2", "oracle"]
     assert oracle["estimator"]["oracle"] is True
 
@@ -123,7 +123,7 @@ def test_controller_identify_refuses_unknown_loops_and_eval_prints_scores(tmp_pa
     assert "--loops: unknown steer; allowed: traction, braking, yaw" in capsys.readouterr().err
     assert main(["controller", "eval", "pid", "straight-accel-low-mu", "--json"]) == 0
     result = strict_json(capsys.readouterr().out)
-    assert result["estimator"] == "wheel-kf"
+    assert result["estimator"] == "default"
     assert result["summary"][0]["slip_rms_error"]["median"] < 0.2
 
 

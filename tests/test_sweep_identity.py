@@ -17,10 +17,10 @@ from mjslip.errors import UserError
 from support import strict_json
 
 SHORT = ["straight", "--speeds", "60", "--set", "duration_s=1"]
-# pid needs slip estimates: without an estimator it runs its default, wheel-kf, and the
+# pid needs slip estimates: without an estimator it runs its default, default, and the
 # entry says so.
 COMBOS = {(v, n, c, x) for v in ("seed000", "bmw320i") for n in ("default", "none")
-          for c, x in (("driver", None), ("driver", "oracle"), ("pid", "wheel-kf"),
+          for c, x in (("driver", None), ("driver", "oracle"), ("pid", "default"),
                        ("pid", "oracle"))}
 AXES = ["--vehicles", "seed000,bmw320i", "--noise", "default,none", "--controllers",
         "driver,pid", "--estimators", "none,oracle"]

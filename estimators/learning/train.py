@@ -302,3 +302,21 @@ def fit_record(result: FitResult) -> dict:
             "best_epoch": result.lm_result.best_epoch, "epochs": result.lm_result.n_epochs,
             "stop_reason": result.lm_result.stop_reason,
             "history": {"train_mse": history.train_mse, "val_mse": history.val_mse}}
+
+
+def fit_bounded(x: np.ndarray, y: np.ndarray, seed: int, n_hidden: int, n_restarts: int,
+                **record) -> tuple[MLP, float, dict]:
+    """``fit`` on targets in units of their largest magnitude (a network whose output is then
+    held within [-1, 1] never exceeds the largest target: the learned tyres' friction bound).
+
+    Returns the model, that unit and the estimator's training record (``record`` plus the
+    rows, the time and ``fit_record``).
+    """
+    if len(x) < 20:
+        raise ValueError("too few training rows (need episodes that move)")
+    unit = float(np.max(np.abs(y)))
+    t0 = time.perf_counter()
+    result = fit(x, y / unit, seed=seed, n_hidden=n_hidden, n_restarts=n_restarts)
+    return result.model, unit, {"seed": seed, "restarts": n_restarts, **record,
+                                "rows": int(len(x)), "train_time_s": time.perf_counter() - t0,
+                                **fit_record(result)}

@@ -97,6 +97,11 @@ class PeakSlip:
         return _loads(self.fz0, self._per_ax, self._per_ay, self._min_load, float(ax_mps2),
                       float(ay_mps2))
 
+    def load_coefficients(self) -> tuple:
+        """(fz0, per_ax, per_ay, min_load): load = max(fz0 + per_ax ax + per_ay ay, min_load),
+        per wheel, for a compiled caller of ``_loads``."""
+        return self.fz0, self._per_ax, self._per_ay, self._min_load
+
     def grip_nm(self, mu: float, ax_mps2: float, ay_mps2: float) -> np.ndarray:
         """The torque each wheel's tyre can hold, R mu Fz, at the friction estimate and the
         loads estimated from the accelerometer, N m."""

@@ -2,13 +2,15 @@
 
 ``python3 -m mjslip.lab.slip_control.baselines [--workers N] [--json FILE]`` runs, on both
 cars and seeds 0-2, the driver alone, ``abs-rules`` and ``pid`` (their default estimator,
-``wheel-kf``) on ``straight-braking`` mu 0.3 from 60, 80 and 100 km/h, ``split-mu-braking``
+``default``) on ``straight-braking`` mu 0.3 from 60, 80 and 100 km/h, ``split-mu-braking``
 from 80 km/h and ``straight-accel-low-mu`` mu 0.3, and prints the README's tables in
 Markdown: per cell the median over seeds [min, max] of the stop over v0^2 / (2 mu g), the
 longest locked wheel, the RMS slip-ratio error against the peak-slip map, and on split
 friction the lateral deviation and the heading change; then, on the same runs of
-``abs-rules`` and ``pid``, the slip estimate's RMS error and bias above 5 m/s beside the
-kinematic formula's (omega R - v_w) / v_w from the same sensors and ``narx-slip``'s.
+``abs-rules`` and ``pid``, the slip estimate's RMS error and bias above 5 m/s (the running
+estimator's: ``wheel-kf-nn`` on a car with its model, else ``wheel-kf``) beside ``wheel-kf``'s
+on the same readings, the kinematic formula's (omega R - v_w) / v_w from the same sensors and
+``narx-slip``'s.
 ``--speed-reference wheels`` runs it all with the production car's sensor set: no
 ground-speed sensor, the reference speed from the wheels (``mjslip.vehicle.reference_speed``)
 in its place.
@@ -55,7 +57,10 @@ def one(job) -> dict:
         context = estimators.EstimatorContext(plan.params, plan.control_dt_s)
         narx = estimators.make("narx-slip", context)
         inputs = estimators.inputs_of(log, narx.inputs)
+        plain = estimators.make("wheel-kf", context)
         found = {"estimate": np.array([log[f"slip_ratio_hat_{w}"] for w in WHEELS]),
+                 # the filter without its learned tyre, on the same readings
+                 "wheel-kf": plain.predict(estimators.inputs_of(log, plain.inputs)).T,
                  # narx-slip's own feature: (omega R - v_w) / v_w from the same sensors.
                  "kinematic": narx.wheel_inputs(inputs)[..., 4].T,
                  "narx-slip": narx.predict(inputs).T}
@@ -90,12 +95,14 @@ def tables(rows: list[dict]) -> str:
         out.append(f"| {vehicle} | {scenario} | {speed:g} | {mu:g} | {controller} | "
                    + " | ".join(_cell(group, k) for k in SCORES[:-1]) + " |")
     out += ["", "| vehicle | scenario | km/h | controller | estimate RMS | estimate bias | "
-            "kinematic RMS | kinematic bias | narx-slip RMS | narx-slip bias |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+            "wheel-kf RMS | wheel-kf bias | kinematic RMS | kinematic bias | narx-slip RMS | "
+            "narx-slip bias |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (vehicle, scenario, speed, mu, controller), group in groups.items():
         if controller == "driver":
             continue
-        cells = [_cell(group, f"{n}_{q}") for n in ("estimate", "kinematic", "narx-slip")
+        cells = [_cell(group, f"{n}_{q}") for n in ("estimate", "wheel-kf", "kinematic",
+                                                    "narx-slip")
                  for q in ("rms", "bias")]
         out.append(f"| {vehicle} | {scenario} | {speed:g} | {controller} | "
                    + " | ".join(cells) + " |")

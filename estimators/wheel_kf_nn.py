@@ -1,0 +1,247 @@
+"""``wheel-kf-nn``: ``wheel-kf`` with a longitudinal tyre learned from data.
+
+``wheel-kf`` knows the torques on a wheel but not the road's: it lets R Fx drift as a random
+walk, so between two readings it cannot tell a wheel that slows because its brake rose
+from one whose tyre went past its peak, and the wheel-speed sensor's 0.5 rad/s of noise
+passes into the slip ratio (0.011 RMS in an ABS stop on mu 0.3, seed000 at 100 km/h,
+where the filter with the true omega would give 0.004). Given the road's force, the same
+filter reaches 0.006 there. The road's force is the tyre's characteristic at the wheel's
+slip, which no ECU has as a formula but which data give: a network learns it in units of
+the friction,
+
+    (kappa, Fz / Fz0, mu)  ->  Fx / (f mu Fz),
+
+held within [-1, 1] (a learned tyre never exceeds f mu Fz, by construction; f the largest
+|Fx| / (mu Fz) of the training rows), Fz the load the filter itself estimates (static loads
+plus the accelerometer's load transfer, ``mjslip.vehicle.peak_slip``), mu the friction
+sensor's, kappa the true slip ratio of the training rows; features outside the trained
+range are clipped to it (past the largest slip it saw, the force is held). Trained on the
+rows of every ``stride``-th tick with a slip angle below ``MAX_SLIP_ANGLE_RAD`` (pure
+longitudinal slip; cornering takes force away that the filter's residual carries).
+
+The filter per wheel: the state (omega, b), b the torque the tyre network does not explain
+(rolling resistance, joint damping, the network's error: about 20 N m on the default car),
+a random walk (``RESIDUAL_WALK_NM_PER_SQRT_S``); the prediction
+
+    I domega/dt = T - R Fx(kappa(omega)) - b,
+
+stiff below the peak (R^2 dFx/dkappa / (I v): hundreds per second at low speed, against 100
+ticks a second; an explicit step, or a linearised one from a state past the peak, jumps across
+the whole force curve and back), so each tick solves the backward-Euler step exactly
+(``_implicit``: unique where the tyre's slope is above -I / dt, as every tyre's is). The
+model's error enters as ``TYRE_SIGMA_NM`` of torque a tick. The measurement and the speed
+over ground are ``wheel-kf``'s.
+
+Tuned (``TYRE_SIGMA_NM`` on 5/10/20/40, ``RESIDUAL_WALK_NM_PER_SQRT_S`` on 10/30/100) on
+``straight-braking`` (``pid``, ``abs-rules``, the driver alone) and ``straight-accel-low-mu``
+(``pid``) at mu 0.6 on the default car, as ``wheel-kf`` was; the README's slip-estimator
+table gives both filters' errors beside the kinematic formula's. Measured there (seeds 0-2,
+the scored mu 0.3 runs of ``abs-rules`` and ``pid``): 0.0048-0.0071 RMS on straight stops and
+traction against ``wheel-kf``'s 0.0088-0.0136 and the formula's 0.0136-0.0196; 0.010-0.012
+on split friction. The bmw320i's tyre (a 0.425 m relaxation length: its force lags the slip)
+fits a static curve to R 0.94 only, and the filter with it was worse than without; no model
+of it is shipped.
+"""
+
+from __future__ import annotations
+
+
+import numpy as np
+
+from mjslip.constants import WHEELS
+from mjslip.estimators import EstimatorContext, register
+from mjslip.estimators.learning.network import MLP
+from mjslip.estimators.wheel_slip import (WheelKf, _delivered, _ground_speed, _slip, _update,
+                                          _wheel_speed)
+from mjslip.vehicle.native import njit
+from mjslip.vehicle.peak_slip import _loads, PeakSlip
+
+MU_FLOOR = 0.1
+"""The friction estimate is held at or above this."""
+MAX_SLIP_ANGLE_RAD = 0.03
+MIN_TRAINING_SPEED_MPS = 3.0
+TYRE_SIGMA_NM = 20.0
+RESIDUAL_WALK_NM_PER_SQRT_S = 10.0
+
+
+def tyre_rows(episodes, stride: int, params):
+    """(features [kappa, Fz / Fz0, sensor_mu], target Fx / (mu Fz)) of every wheel of every
+    ``stride``-th tick moving straight enough, Fz the filter's own load estimate."""
+    peak = PeakSlip(params)
+    fz0 = peak.fz0
+    feats, targets = [], []
+    for ep in episodes:
+        rows = np.flatnonzero(ep["vx_mps"] > MIN_TRAINING_SPEED_MPS)[::stride]
+        ax, ay = ep["imu_ax_mps2"][rows], ep["imu_ay_mps2"][rows]
+        loads = np.array([peak.estimated_loads(a, b) for a, b in zip(ax, ay)])  # (n, 4)
+        mu = np.maximum(ep["sensor_mu"][rows], MU_FLOOR)
+        for i, w in enumerate(WHEELS):
+            keep = ((np.abs(ep[f"slip_angle_{w}_rad"][rows]) < MAX_SLIP_ANGLE_RAD)
+                    & (ep[f"fz_{w}_n"][rows] > 100.0))
+            feats.append(np.column_stack([ep[f"slip_ratio_{w}"][rows], loads[:, i] / fz0[i],
+                                          mu])[keep])
+            targets.append((ep[f"fx_{w}_n"][rows] / (mu * loads[:, i]))[keep])
+    return np.concatenate(feats), np.concatenate(targets)
+
+
+@register
+class WheelKfNn(WheelKf):
+    name = "wheel-kf-nn"
+    description = ("wheel-kf with the road's torque from a longitudinal tyre learned from the "
+                   "training data (Fx / (mu Fz) against slip ratio, load and friction)")
+    oracle = False
+    trainable = True
+    inputs = WheelKf.inputs + ("imu_ay_mps2", "sensor_mu")
+    outputs = WheelKf.outputs
+
+    HIDDEN = 8
+    """Hidden units of the tyre network."""
+
+    def __init__(self, context: EstimatorContext, hidden: int = HIDDEN):
+        super().__init__(context)
+        self.hidden = int(hidden)
+        self.record: dict = {}
+        self.network = None
+        self.friction = 1.0
+        peak = PeakSlip(context.params)
+        self._loads = peak.load_coefficients()
+        self._q_tyre = (self._dt / self._inertia * TYRE_SIGMA_NM) ** 2
+        self._q = RESIDUAL_WALK_NM_PER_SQRT_S ** 2 * self._dt
+
+    def _use(self, network: MLP, friction: float) -> None:
+        self.network = network
+        self.friction = float(friction)
+        a1, a2 = network.folded()
+        self._net = (np.ascontiguousarray(a1), np.ascontiguousarray(a2[0]),
+                     np.ascontiguousarray(network.x_norm.lo),
+                     np.ascontiguousarray(network.x_norm.hi))
+
+    def reset(self) -> None:
+        self._x = np.full((4, 2), np.nan)  # (omega, b) per wheel; NaN: not started
+        self._p = np.zeros((4, 2, 2))
+        self._v = np.nan
+
+    def force_ratio(self, kappa, load, mu) -> np.ndarray:
+        """The learned Fx / (mu Fz) at slip ratios, loads Fz / Fz0 and friction (arrays or
+        scalars): the compiled filter's tyre, in numpy."""
+        kappa, load, mu = np.broadcast_arrays(*(np.asarray(v, dtype=float)
+                                                for v in (kappa, load, mu)))
+        a1, a2, lo, hi = self._net
+        out = np.empty(kappa.size)
+        for j, (k, s, m) in enumerate(zip(kappa.ravel(), load.ravel(), mu.ravel())):
+            out[j] = _tyre(a1, a2, lo, hi, k, s, max(m, MU_FLOOR))[0]
+        return (self.friction * out).reshape(kappa.shape)
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        if self.network is None:
+            raise RuntimeError(f"estimator {self.name!r} is not trained (fit it, or load a model)")
+        a1, a2, lo, hi = self._net
+        fz0, per_ax, per_ay, min_load = self._loads
+        self._v = _step(np.asarray(x, dtype=np.float64), self._x, self._p, self._v, self._out,
+                        self._dt, self._radius, self._inertia, self._offset, self._front,
+                        self._a, self._gain, self._q_tyre, self._q, self._r, a1, a2, lo, hi,
+                        self.friction, fz0, per_ax, per_ay, min_load, self._motor)
+        return self._out
+
+    def fit(self, episodes, seed: int = 0, restarts: int = 1, stride: int = 5) -> dict:
+        """Learn the tyre from the episodes' logged wheel forces (the module doc)."""
+        from mjslip.estimators.learning import train
+
+        x, y = tyre_rows(episodes, stride, self.context.params)
+        model, friction, self.record = train.fit_bounded(x, y, seed, self.hidden, restarts,
+                                                         stride=stride)
+        self._use(model, friction)
+        return self.record
+
+    def to_arrays(self):
+        arrays, meta = self.network.to_arrays()
+        return arrays, {"network": meta, "hidden": self.hidden, "friction": self.friction}
+
+    @classmethod
+    def from_arrays(cls, context, arrays, meta, inputs):
+        if tuple(inputs) != cls.inputs:
+            raise ValueError(f"inputs {list(inputs)} are not {list(cls.inputs)}")
+        state = meta["state"]
+        network = MLP.from_arrays(arrays, state["network"])
+        if network.n_inputs != 3 or network.n_outputs != 1:
+            raise ValueError(f"tyre network {network.n_inputs}-{network.n_hidden}-"
+                             f"{network.n_outputs} is not 3-H-1")
+        est = cls(context, hidden=network.n_hidden)
+        est._use(network, state["friction"])
+        return est
+
+
+@njit
+def _tyre(a1, a2, lo, hi, kappa, load, mu):
+    """The network's Fx / (f mu Fz), held within [-1, 1], and its slope in kappa."""
+    x0 = min(max(kappa, lo[0]), hi[0])
+    x1 = min(max(load, lo[1]), hi[1])
+    x2 = min(max(mu, lo[2]), hi[2])
+    inside = 1.0 if lo[0] < kappa < hi[0] else 0.0
+    n = a1.shape[0]
+    y, slope = a2[n], 0.0
+    for h in range(n):
+        t = np.tanh(a1[h, 0] * x0 + a1[h, 1] * x1 + a1[h, 2] * x2 + a1[h, 3])
+        y += a2[h] * t
+        slope += a2[h] * (1.0 - t * t) * a1[h, 0]
+    if y > 1.0 or y < -1.0:
+        return min(max(y, -1.0), 1.0), 0.0
+    return y, slope * inside
+
+
+@njit
+def _implicit(omega, push, k, unit, radius, v_wheel, ground, load, mu, a1, a2, lo, hi):
+    """The backward-Euler step of I domega/dt = T - R Fx(kappa(omega)) - b over a tick:
+    the omega' >= 0 with omega' = omega + push - k F(omega'), push = k (T - b), F = unit *
+    the network's ratio. The left side minus the right grows with omega' wherever the tyre's
+    slope is above -I / dt (everywhere on a tyre: past its peak it falls slowly), so the
+    root is unique; safeguarded Newton within the bracket that |F| <= unit gives. Returns
+    omega' and dF/domega there."""
+    low = max(omega + push - k * unit, 0.0)
+    high = max(omega + push + k * unit, 0.0)
+    x = min(max(omega, low), high)
+    slope = 0.0
+    for _ in range(12):
+        ratio, dratio = _tyre(a1, a2, lo, hi, (x * radius - v_wheel) / ground, load, mu)
+        slope = unit * dratio * radius / ground
+        g = x - omega - push + k * unit * ratio
+        if g > 0.0:
+            high = x
+        else:
+            low = x
+        step = g / max(1.0 + k * slope, 0.1)
+        nxt = x - step
+        if not low < nxt < high:
+            nxt = 0.5 * (low + high)
+        if abs(nxt - x) < 1e-9 or high - low < 1e-9:
+            return nxt, slope
+        x = nxt
+    return x, slope
+
+
+@njit
+def _step(x, state, cov, v, out, dt, radius, inertia, offset, front, a, gain, q_tyre, q, r,
+          a1, a2, lo, hi, friction, fz0, per_ax, per_ay, min_load, motor):
+    """One tick of every wheel's filter (in place); returns the smoothed speed."""
+    omega_meas, vx, ax, yaw_rate, steer = x[0:4], x[4], x[5], x[6], x[7]
+    drive, brake, ay, mu = x[8:12], x[12:16], x[16], max(x[17], MU_FLOOR)
+    v = _ground_speed(v, vx, ax, dt, gain)
+    loads = _loads(fz0, per_ax, per_ay, min_load, ax, ay)
+    k = dt / inertia
+    for w in range(4):
+        torque = _delivered(drive[w], omega_meas[w], motor) - brake[w]
+        if np.isnan(state[w, 0]):
+            state[w, 0], state[w, 1] = omega_meas[w], 0.0
+            cov[w, 0, 0], cov[w, 0, 1], cov[w, 1, 0], cov[w, 1, 1] = r, 0.0, 0.0, 1e4
+        v_wheel = _wheel_speed(v, yaw_rate, steer, offset[w], front[w], a)
+        ground = max(v_wheel, 0.5)
+        unit = friction * mu * loads[w] * radius
+        omega, stiffness = _implicit(state[w, 0], k * (torque - state[w, 1]), k, unit,
+                                     radius, v_wheel, ground, loads[w] / fz0[w], mu,
+                                     a1, a2, lo, hi)
+        den = max(1.0 + k * stiffness, 0.1)
+        _update(state, cov, w, omega, omega_meas[w], 1.0 / den, -k / den, cov[w, 0, 0],
+                cov[w, 0, 1], cov[w, 1, 1], q_tyre, q, r)
+        out[w] = _slip(state[w, 0], radius, v, v_wheel)
+    return v
+

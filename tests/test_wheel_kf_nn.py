@@ -1,0 +1,88 @@
+"""``wheel-kf-nn``: the wheel filter with a learned longitudinal tyre. Its tyre against the
+car's own tyre law, its bound, its integration step against the equation it solves (its slip estimate on the
+scored run: tests/test_baselines.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mjslip import estimators
+from mjslip.errors import UserError
+from mjslip.estimators import wheel_kf_nn
+from mjslip.protocols.scenario import load
+from mjslip.runs.plan import make_plan
+from mjslip.vehicle import tyres
+
+
+def _context(vehicle="seed000"):
+    plan = make_plan(load("straight-braking", vehicle=vehicle), 0, "driver")
+    return estimators.EstimatorContext(plan.params, plan.control_dt_s)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return estimators.make("wheel-kf-nn", _context())
+
+
+def test_the_learned_tyre_follows_the_cars_tyre_law_to_its_peak(shipped):
+    """The shipped network against the default car's tyre law (pure longitudinal slip) in
+    units of mu Fz: within 0.1 up to a slip ratio of 0.05 (past the peak on every surface),
+    within 0.25 on the sliding branch out to 0.3, on mu 0.3, 0.6 and 1.0 and 0.8-1.2 of the
+    static load."""
+    p = shipped.context.params
+    model, fz0 = tyres.get(p.tyre_model), float(p.static_load_n[0])
+    near = np.array([-0.05, -0.03, -0.02, -0.01, -0.005, 0.005, 0.01, 0.02, 0.03, 0.05])
+    far = np.array([-0.3, -0.2, -0.1, 0.1, 0.2, 0.3])
+    for mu in (0.3, 0.6, 1.0):
+        for share in (0.8, 1.0, 1.2):
+            for kappa, tol in ((near, 0.1), (far, 0.25)):
+                n = kappa.size
+                fx, _ = model.forces(kappa, np.zeros(n), np.full(n, share * fz0),
+                                     np.full(n, mu), np.full(n, fz0), p.tyre)
+                law = fx / (mu * share * fz0)
+                np.testing.assert_allclose(shipped.force_ratio(kappa, share, mu), law,
+                                           atol=tol, err_msg=f"mu {mu}, load {share}")
+
+
+def test_the_learned_tyre_never_exceeds_its_friction_bound(shipped):
+    """|Fx| / (mu Fz) at most f (the largest of the training rows) on any input, however far
+    outside the trained range, by construction."""
+    rng = np.random.default_rng(0)
+    kappa = rng.uniform(-50.0, 50.0, 20000)
+    load_share = rng.uniform(-5.0, 10.0, kappa.size)
+    mu = rng.uniform(-1.0, 3.0, kappa.size)
+    ratio = shipped.force_ratio(kappa, load_share, mu)
+    assert np.all(np.isfinite(ratio))
+    assert np.abs(ratio).max() <= shipped.friction + 1e-12
+    assert 1.0 <= shipped.friction < 1.6
+
+
+@pytest.mark.parametrize("v_mps, torque_nm", [(0.6, -900.0), (3.0, 400.0), (5.5, 0.0),
+                                               (30.0, -1400.0), (30.0, 1500.0)])
+def test_the_wheel_step_solves_backward_euler(shipped, v_mps, torque_nm):
+    """omega' = omega + k (T - b) - k R Fx(kappa(omega')) to 1e-8 rad/s, with omega' >= 0,
+    from wheels far from their equilibrium (the stiff case: hundreds per second at low
+    speed against 100 ticks a second)."""
+    a1, a2, lo, hi = shipped._net
+    p, dt = shipped.context.params, shipped.context.control_dt_s
+    radius, k = p.wheel_radius_m, dt / p.spin_inertia_kgm2
+    unit = shipped.friction * 0.3 * p.static_load_n[0] * radius
+    for omega in (0.0, 0.5 * v_mps / radius, v_mps / radius, 1.5 * v_mps / radius):
+        push = k * torque_nm
+        new, _ = wheel_kf_nn._implicit(omega, push, k, unit, radius, v_mps, max(v_mps, 0.5),
+                                       1.0, 0.3, a1, a2, lo, hi)
+        ratio, _ = wheel_kf_nn._tyre(a1, a2, lo, hi, (new * radius - v_mps) / max(v_mps, 0.5),
+                                     1.0, 0.3)
+        residual = new - omega - push + k * unit * ratio
+        assert new >= 0.0
+        assert abs(residual) < 1e-8 or (new == 0.0 and residual > 0.0)
+
+
+def test_a_car_without_its_model_is_refused_and_default_falls_back():
+    """The shipped model is the default car's: built for the bmw320i it is one clear
+    refusal, and ``default`` runs ``wheel-kf`` there instead."""
+    with pytest.raises(UserError, match="trained for another car"):
+        estimators.make("wheel-kf-nn", _context("bmw320i"))
+    default = estimators.make("default", _context("bmw320i"))
+    assert [part.name for part in default._parts][1] == "wheel-kf"
