@@ -15,7 +15,7 @@ import functools
 
 import numpy as np
 
-from mjslip import controllers
+from mjslip import cli, controllers
 from mjslip.constants import WHEELS
 from mjslip.lab import verdicts
 from mjslip.protocols import scenario as scenario_mod
@@ -269,3 +269,14 @@ def strict_json(text: str):
     command line writes is parsed with it."""
     return json.loads(text, parse_constant=_not_json)
 
+
+
+def run_cli(capture, *args) -> tuple[int, str, str]:
+    """``mjslip ARGS`` in this process: (exit status, stdout, stderr).
+
+    ``capture`` is pytest's ``capsys``, or ``capfd`` where what is written below Python (by
+    MuJoCo, numba, a C library) must count too, as it would in a child process. Arguments
+    may be paths or numbers (passed as ``str``)."""
+    code = cli.main([str(a) for a in args])
+    captured = capture.readouterr()
+    return code, captured.out, captured.err

@@ -1,13 +1,13 @@
 """The ``mjslip`` command line: bad input, ``car --json``, ``run --json``, ``--out``.
 
-Most cases call ``mjslip.cli.main`` in-process (capsys); two go through the
-installed console script with ``subprocess`` to check the process-level
-contract (exit status, stdout holding exactly one JSON object).
+Every case calls ``mjslip.cli.main`` in this process; where the contract is the process's
+(exit status, stdout holding exactly one JSON object, one line on stderr) the output is
+taken at the file descriptors (``capfd``), so that a line MuJoCo or numba wrote there
+would count as it would in a child process. (The installed console script itself is
+``tests/test_scenario_format.py``'s; what a fresh process imports, ``tests/test_startup.py``.)
 """
 
 from __future__ import annotations
-
-import subprocess
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -16,13 +16,7 @@ import pytest
 from mjslip import cli
 from mjslip.constants import WHEELS
 
-from support import strict_json
-
-
-def run_cli(capsys, *args: str):
-    code = cli.main(list(args))
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+from support import run_cli, strict_json
 
 
 def assert_one_line_error(err: str, *fragments: str) -> None:
@@ -153,20 +147,20 @@ LOG_COLUMNS = ["t_s", "vx_mps", "beta_rad", "yaw_rate_radps", "ay_mps2", "steer_
         "torque_{w}_nm", "brake_master_torque_{w}_nm", "modulator_state_{w}")] + ["imu_ay_mps2"]
 
 
-@pytest.fixture(scope="module")
-def json_run(tmp_path_factory):
-    cwd = tmp_path_factory.mktemp("json_run")
-    proc = subprocess.run(["mjslip", "run", "straight", "--json", "--out", "tmp", "--no-plots",
-                           "--set", "duration_s=2"],
-                          cwd=cwd, capture_output=True, text=True, timeout=300)
-    return cwd, proc
+@pytest.fixture
+def json_run(tmp_path, monkeypatch, capfd):
+    """``mjslip run straight --json --out tmp`` from a fresh directory: (that directory,
+    exit status, stdout, stderr)."""
+    monkeypatch.chdir(tmp_path)
+    return (tmp_path, *run_cli(capfd, "run", "straight", "--json", "--out", "tmp", "--no-plots",
+                               "--set", "duration_s=2"))
 
 
 def test_run_json_prints_exactly_one_object(json_run):
-    cwd, proc = json_run
-    assert proc.returncode == 0, proc.stderr
-    assert "Traceback" not in proc.stderr
-    info = strict_json(proc.stdout)  # the whole of stdout is one JSON document
+    cwd, code, stdout, err = json_run
+    assert code == 0, err
+    assert "Traceback" not in err
+    info = strict_json(stdout)  # the whole of stdout is one JSON document
     assert isinstance(info, dict)
     assert info["out_dir"] == "tmp"
     metrics = info["metrics"]
@@ -182,8 +176,8 @@ def test_run_json_prints_exactly_one_object(json_run):
 
 
 def test_run_json_log_has_the_contract_columns(json_run):
-    cwd, proc = json_run
-    assert proc.returncode == 0, proc.stderr
+    cwd, code, _, err = json_run
+    assert code == 0, err
     table = pq.read_table(cwd / "tmp" / "log.parquet")
     missing = [c for c in LOG_COLUMNS if c not in table.column_names]
     assert not missing
@@ -207,18 +201,19 @@ def test_run_json_log_has_the_contract_columns(json_run):
     assert meta["schema"] == summary["log_schema"] == "mjslip-log/3"
 
 
-def test_a_run_that_leaves_the_road_writes_its_log_up_to_then_and_exits_3(tmp_path):
+def test_a_run_that_leaves_the_road_writes_its_log_up_to_then_and_exits_3(tmp_path, monkeypatch,
+                                                                          capfd):
     """A car steered off a 3 m pad: exit 3, one line on stderr naming the cause, and the run
     directory written all the same, its log ending where the run ended and its summary saying
     why (the runs a slip testbed most needs to look at)."""
-    proc = subprocess.run(["mjslip", "run", "straight", "--set", "road.width_m=3",
-                           "--set", "steer.kind=constant", "--set", "steer.amplitude_rad=0.2",
-                           "--out", "off"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 3, proc.stderr
-    [line] = proc.stderr.strip().splitlines()
-    assert "diverged" in line and "left the road" in line and "Traceback" not in proc.stderr
-    assert "ended diverged" in proc.stdout
+    monkeypatch.chdir(tmp_path)
+    code, stdout, err = run_cli(capfd, "run", "straight", "--set", "road.width_m=3",
+                                "--set", "steer.kind=constant", "--set",
+                                "steer.amplitude_rad=0.2", "--out", "off")
+    assert code == 3, err
+    [line] = err.strip().splitlines()
+    assert "diverged" in line and "left the road" in line and "Traceback" not in err
+    assert "ended diverged" in stdout
     out = tmp_path / "off"
     assert {"log.parquet", "summary.json", "overview.png", "wheels.png", "track.png"} <= {
         p.name for p in out.iterdir()}

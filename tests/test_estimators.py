@@ -28,13 +28,7 @@ from mjslip.lab.sideslip import protocol
 from mjslip.vehicle import tyres
 from mjslip.vehicle.world import preset_params
 
-from support import single_track_model, strict_json
-
-
-def run_cli(capsys, *args: str):
-    code = cli.main([str(a) for a in args])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+from support import run_cli, single_track_model, strict_json
 
 
 def one_line(err: str, *fragments: str) -> None:

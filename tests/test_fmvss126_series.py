@@ -16,14 +16,13 @@ import math
 import numpy as np
 import pytest
 
-from mjslip import cli
 from mjslip.errors import UserError
 from mjslip.lab import fmvss126 as series_mod
 from mjslip.protocols import scenario as scenario_mod
 from mjslip.protocols.steer import SteerSignal
 from mjslip.runs import fmvss126
 
-from support import strict_json
+from support import run_cli, strict_json
 
 # --- the amplitudes of a series (S7.9) -------------------------------------------------------
 
@@ -247,12 +246,6 @@ def test_a_negative_amplitude_a_mirrors_the_programme():
 
 # --- the command line ------------------------------------------------------------------------
 
-def run_cli(capsys, *args: str):
-    code = cli.main(["fmvss126", *args])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
-
-
 @pytest.mark.parametrize("args, fragments", [
     (["--controller", "drver"], ["--controller 'drver'", "did you mean 'driver'", "allowed"]),
     (["--vehicle", "bmw"], ["--vehicle 'bmw'", "did you mean 'bmw320i'", "allowed"]),
@@ -266,7 +259,7 @@ def run_cli(capsys, *args: str):
 ], ids=["controller", "vehicle", "mu-zero", "mu-high", "mu-nan", "speed-zero",
         "speed-negative", "seed-negative", "mu-not-a-number"])
 def test_bad_input_is_one_line_and_exit_2(capsys, args, fragments):
-    code, out, err = run_cli(capsys, *args)
+    code, out, err = run_cli(capsys, "fmvss126", *args)
     assert code == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err, err
@@ -298,7 +291,7 @@ def canned_series(monkeypatch):
 
 
 def test_console_lists_every_run_and_the_verdict(capsys, canned_series):
-    code, out, err = run_cli(capsys)
+    code, out, err = run_cli(capsys, "fmvss126")
     assert code == 0, err
     lines = out.splitlines()
     assert lines[0].startswith("FMVSS 126 sine with dwell") and "seed000" in lines[0]
@@ -315,7 +308,7 @@ def test_console_lists_every_run_and_the_verdict(capsys, canned_series):
 
 
 def test_json_is_strict_with_the_inputs_and_a_row_per_run(capsys, canned_series):
-    code, out, err = run_cli(capsys, "--json")
+    code, out, err = run_cli(capsys, "fmvss126", "--json")
     assert code == 0, err
     result = strict_json(out)
     assert result["pass"] is False and result["failed_runs"] == 2
@@ -340,7 +333,7 @@ def test_the_default_car_fails_the_series_at_80_kmh(capsys):
     """The default car has no stability control: it passes the small amplitudes, and from
     4.5 A its yaw rate at COS + 1.00 s stays above 35 % of the peak (it spins at 5.5 A and
     above); the right series mirrors the left."""
-    code, out, err = run_cli(capsys, "--json")
+    code, out, err = run_cli(capsys, "fmvss126", "--json")
     assert code == 0, err
     result = strict_json(out)
     inputs = result["inputs"]

@@ -1,7 +1,8 @@
 """Headless video (`mjslip render`, `mjslip run --video`) and `mjslip view` without a display.
 
-The commands run in a subprocess with no display and MUJOCO_GL unset, so the
-test also checks that they choose EGL themselves before mujoco is imported.
+The videos are rendered in a subprocess with no display and MUJOCO_GL unset, so the
+test also checks that the commands choose EGL themselves before mujoco is imported;
+`mjslip view` without a display is refused in this process (it reads DISPLAY when it runs).
 The scene, overlay and progress functions are checked in this process (no
 GL: they are numpy and MjSpec work); the viewer in a real X window is
 ``tests/test_viewer.py``.
@@ -27,7 +28,7 @@ from mjslip.runs import logs
 from mjslip.runs import run as run_mod
 from mjslip.runs.plan import make_plan
 
-from support import strict_json
+from support import run_cli, strict_json
 
 WIDTH, HEIGHT = 320, 240
 
@@ -310,12 +311,14 @@ def test_run_video_adds_video_and_leaves_the_run_unchanged(tmp_path):
         np.testing.assert_array_equal(log[name], values, err_msg=name)
 
 
-def test_view_without_display_exits_2_with_one_line():
-    proc = _mjslip("view", "straight")
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "display" in lines[0] and "Traceback" not in proc.stderr
-    assert proc.stdout == ""
+def test_view_without_display_exits_2_with_one_line(monkeypatch, capfd):
+    for name in ("DISPLAY", "WAYLAND_DISPLAY"):  # read when the command runs
+        monkeypatch.delenv(name, raising=False)
+    code, stdout, err = run_cli(capfd, "view", "straight")
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "display" in lines[0] and "Traceback" not in err
+    assert stdout == ""
 
 
 @pytest.mark.slow

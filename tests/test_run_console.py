@@ -13,13 +13,7 @@ from mjslip import cli
 from mjslip.lab import limit
 from mjslip.runs import metrics
 
-from support import strict_json
-
-
-def run_cli(capsys, *args):
-    code = cli.main([str(a) for a in args])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+from support import run_cli, strict_json
 
 
 def test_peak_sideslip_is_taken_above_the_stated_speed():

@@ -13,15 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from mjslip import cli, jsonio
+from mjslip import jsonio
 
-from support import strict_json
-
-
-def run_cli(capsys, *args) -> tuple[int, str, str]:
-    code = cli.main([str(a) for a in args])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+from support import run_cli, strict_json
 
 
 def files(directory: Path) -> list[Path]:

@@ -26,16 +26,14 @@ from mjslip.protocols import scenario
 from mjslip.runs import run as run_mod
 from mjslip.runs.plan import make_plan
 from mjslip.runs.sweep.manifest import sha256_file
-from support import NARROW_TOML, strict_json
+from support import NARROW_TOML, run_cli, strict_json
 
 SHORT = ("--set", "duration_s=1")
 
 
 
 def sweep_cli(capsys, *args: str):
-    code = cli.main(["sweep", *args, "--quiet"])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+    return run_cli(capsys, "sweep", *args, "--quiet")
 
 
 def sweep_json(capsys, *args: str) -> dict:
