@@ -15,36 +15,75 @@ import pytest
 HEAVY = ("mujoco", "numba", "matplotlib", "scipy", "torch", "pyarrow", "clarabel")
 
 
-def _modules_after(args: list[str], env=None) -> tuple[int, list[str], str]:
-    """Run ``mjslip ARGS`` in a fresh interpreter; (exit status, heavy modules loaded, stderr)."""
-    code = ("import json, sys\nfrom mjslip import cli\ncode = cli.main(sys.argv[1:])\n"
-            f"print(json.dumps([code, [m for m in {HEAVY!r} if m in sys.modules]]))")
-    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True,
-                          text=True, env=env, timeout=300)
-    status, loaded = json.loads(proc.stdout.strip().splitlines()[-1])
-    return status, loaded, proc.stderr
+# One fresh interpreter runs the commands one after another, each with its own stderr (its
+# file descriptor 2, so that what a C library writes there counts too); the heavy modules
+# listed after a command are all those loaded so far, so each is charged with what the
+# commands before it loaded as well.
+_CHILD = f"""\
+import json, os, sys, tempfile
+from mjslip import cli
+results = []
+for args in json.loads(sys.argv[1]):
+    with tempfile.TemporaryFile() as err:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(err.fileno(), 2)
+        try:
+            code = cli.main(args)
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+        err.seek(0)
+        results.append([code, [m for m in {HEAVY!r} if m in sys.modules],
+                        err.read().decode()])
+print(json.dumps(results))
+"""
 
 
-@pytest.mark.parametrize("args", [
+def _modules_after(commands: list[list[str]]) -> list[tuple[int, list[str], str]]:
+    """Run ``mjslip ARGS`` for each ARGS of ``commands``, in order, in one fresh interpreter;
+    for each: (exit status, heavy modules loaded by then, its stderr)."""
+    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(commands)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return [tuple(r) for r in json.loads(proc.stdout.strip().splitlines()[-1])]
+
+
+REFUSED = [
     ["run", "no-such-scenario"],
     ["run", "straight", "--speed", "fast"],
     ["run", "straight", "--set", "road.mu=7"],
     ["run", "straight", "--controller", "pdi"],
     ["run", "straight", "--out", ""],
     ["sweep", "no-such-scenario", "--out", "x"],
-], ids=lambda a: " ".join(a))
-def test_a_bad_argument_is_refused_before_any_simulation_code_loads(args, tmp_path):
-    status, loaded, err = _modules_after(args)
+]
+"""Commands refused for a bad argument."""
+
+
+@pytest.fixture(scope="module")
+def refused_then_run(tmp_path_factory) -> tuple[dict[tuple, tuple], tuple]:
+    """Every command of ``REFUSED``, then a plain run without plots, in one fresh interpreter:
+    ({refused command: its ``_modules_after``}, the run's). Refusals load nothing heavy (their
+    test), so the run, last, is charged with its own imports alone."""
+    out = tmp_path_factory.mktemp("startup") / "r"
+    *refused, run = _modules_after(REFUSED + [["run", "straight", "--set", "duration_s=0.2",
+                                               "--no-plots", "--out", str(out)]])
+    return dict(zip(map(tuple, REFUSED), refused)), run
+
+
+@pytest.mark.parametrize("args", REFUSED, ids=lambda a: " ".join(a))
+def test_a_bad_argument_is_refused_before_any_simulation_code_loads(args, refused_then_run):
+    status, loaded, err = refused_then_run[0][tuple(args)]
     assert status == 2, err
     assert loaded == [], f"refusing {args} loaded {loaded}"
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
-def test_a_run_loads_no_plotting_training_or_course_solver(tmp_path):
+def test_a_run_loads_no_plotting_training_or_course_solver(refused_then_run):
     """A plain run without plots on a road without cones: no matplotlib, torch, scipy's
     splines or the course solver."""
-    status, loaded, err = _modules_after(["run", "straight", "--set", "duration_s=0.2",
-                                          "--no-plots", "--out", str(tmp_path / "r")])
+    status, loaded, err = refused_then_run[1]
     assert status == 0, err
     assert "matplotlib" not in loaded and "torch" not in loaded and "clarabel" not in loaded
     assert {"mujoco", "numba", "pyarrow"} <= set(loaded)
