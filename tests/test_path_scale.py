@@ -1,7 +1,7 @@
 """Memory and time linear in the length of the road and the run: the self-crossing check on
 a hand-made path, a 100 km road under 1 GB of peak resident memory, and a run's memory
-growing by its log alone (two short runs' peaks: a slope, not one long run), measured in a
-subprocess (its ``VmHWM``)."""
+growing by its log alone (two short runs' peaks: a slope, not one long run), each measured
+in a subprocess of its own (its ``VmHWM``)."""
 
 from __future__ import annotations
 
@@ -36,38 +36,48 @@ def test_first_crossing_finds_the_hand_computed_crossing():
     assert polyline([(0, 0), (100, 0), (100, 50), (60, 50)]).first_crossing() is None
 
 
-def peak_rss_mb(code: str) -> dict:
+def _start_measured(code: str) -> subprocess.Popen:
     # VmHWM, the new process image's own high-water mark: ru_maxrss would carry the forking
     # pytest process's (Linux keeps it across fork and exec).
     script = code + ("\nimport json\nhwm = [l for l in open('/proc/self/status') if "
                      "l.startswith('VmHWM')][0]\nprint(json.dumps({'rss_mb': int(hwm.split()[1])"
                      " / 1024}))")
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         timeout=600)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return strict_json(out.stdout.strip().splitlines()[-1])
+    return subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _peak_of(proc: subprocess.Popen) -> dict:
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err[-2000:]
+    return strict_json(out.strip().splitlines()[-1])
+
+
+def peak_rss_mb(*codes: str) -> list[dict]:
+    """Each of ``codes`` in a fresh interpreter of its own, all at once (a process's
+    high-water mark is its own): what each printed, its ``rss_mb`` added."""
+    procs = [_start_measured(code) for code in codes]
+    return [_peak_of(proc) for proc in procs]
 
 
 def test_a_100_km_road_is_checked_within_the_memory_bound(tmp_path):
     toml = tmp_path / "long.toml"
     toml.write_text('name = "long"\nduration_s = 5.0\nspeed_kmh = 100.0\n[road]\nmu = 1.0\n'
                     '[[road.segments]]\nkind = "straight"\nlength_m = 100000.0\n')
-    result = peak_rss_mb(f"from mjslip.protocols.scenario import load\n"
-                         f"sc = load({str(toml)!r})\nassert sc.centreline().length_m > 99999")
+    [result] = peak_rss_mb(f"from mjslip.protocols.scenario import load\n"
+                           f"sc = load({str(toml)!r})\nassert sc.centreline().length_m > 99999")
     assert result["rss_mb"] < PEAK_RSS_LIMIT_MB
 
 
-def _run_peak_mb(duration_s: float) -> float:
+def _run(duration_s: float) -> str:
     # Path following: driven open loop, `straight` drifts off its road in about 130 s at
     # 100 km/h (a verdict, "left the road"), not a memory question.
-    return peak_rss_mb(
-        "from mjslip.protocols.scenario import load\n"
-        "from mjslip.runs.plan import make_plan\n"
-        "from mjslip.runs import run\n"
-        f"plan = make_plan(load('straight', speed_kmh=100.0, sets=['duration_s={duration_s}', "
-        "'reference.kind=path']))\n"
-        "episode = run.simulate(plan)\n"
-        f"assert abs(episode.sim_time_s - {duration_s}) < 0.02\n")["rss_mb"]
+    return ("from mjslip.protocols.scenario import load\n"
+            "from mjslip.runs.plan import make_plan\n"
+            "from mjslip.runs import run\n"
+            f"plan = make_plan(load('straight', speed_kmh=100.0, sets=['duration_s={duration_s}', "
+            "'reference.kind=path']))\n"
+            "episode = run.simulate(plan)\n"
+            f"assert abs(episode.sim_time_s - {duration_s}) < 0.02\n")
 
 
 def test_a_runs_memory_grows_by_its_log_alone():
@@ -75,9 +85,11 @@ def test_a_runs_memory_grows_by_its_log_alone():
     and the playback poses' (71 columns and 17 positions, float64, 100 rows a second: 0.07
     MB/s), within a factor of three, so a 1200 s run stays far inside the bound."""
     from mjslip.sim.layout import LogLayout
+    # The same run here first: with a fresh cache it compiles here and saves the compiled
+    # code, so that neither measured process compiles (compiling raises the peak).
+    exec(_run(1.0), {})
     short, long = 10.0, 70.0
-    _run_peak_mb(1.0)  # a process that may compile first (a fresh cache), not measured
-    low, high = _run_peak_mb(short), _run_peak_mb(long)
+    low, high = (r["rss_mb"] for r in peak_rss_mb(_run(short), _run(long)))
     per_second = (len(LogLayout().columns) + 17) * 8 * 100 / 2 ** 20
     slope = (high - low) / (long - short)
     assert 0.0 <= slope < 3.0 * per_second, (low, high, slope, per_second)
