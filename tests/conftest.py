@@ -14,9 +14,27 @@ from mjslip import reproducible
 
 reproducible.pin()  # before numpy loads, as the command line does
 
+import gc  # noqa: E402
+
 import pytest  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
 
 import support  # noqa: E402
+
+# One BLAS thread in this process (the child processes some tests start, and the tests that
+# name a thread count, choose their own), as training already runs by default: the suite's
+# matrices are small, and on a 2-core machine that also runs another job OpenBLAS's two
+# threads wait on each other (the narma-l2 and slip-control suites ran several times slower
+# beside one busy process).
+threadpool_limits(1, user_api="blas")
+
+
+def pytest_collection_finish(session):
+    # What collection loaded (torch, matplotlib, MuJoCo, numba and every test module) lives
+    # until the end: out of the collector's sight, its full passes during the tests look
+    # only at what the tests make.
+    gc.collect()
+    gc.freeze()
 
 
 def pytest_generate_tests(metafunc):
