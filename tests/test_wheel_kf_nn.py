@@ -4,6 +4,9 @@ scored run: tests/test_baselines.py)."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 
@@ -72,17 +75,65 @@ def test_the_wheel_step_solves_backward_euler(shipped, v_mps, torque_nm):
         push = k * torque_nm
         new, _ = wheel_kf_nn._implicit(omega, push, k, unit, radius, v_mps, max(v_mps, 0.5),
                                        1.0, 0.3, a1, a2, lo, hi)
-        ratio, _ = wheel_kf_nn._tyre(a1, a2, lo, hi, (new * radius - v_mps) / max(v_mps, 0.5),
-                                     1.0, 0.3)
+        ratio = wheel_kf_nn._tyre(a1, a2, lo, hi, (new * radius - v_mps) / max(v_mps, 0.5),
+                                   1.0, 0.3)[0]
         residual = new - omega - push + k * unit * ratio
         assert new >= 0.0
         assert abs(residual) < 1e-8 or (new == 0.0 and residual > 0.0)
 
 
-def test_a_car_without_its_model_is_refused_and_default_falls_back():
-    """The shipped model is the default car's: built for the bmw320i it is one clear
-    refusal, and ``default`` runs ``wheel-kf`` there instead."""
+def test_each_shipped_car_gets_its_own_model_and_another_car_the_plain_filter(tmp_path):
+    """A shipped name loads the model of the run's car (both presets have one, with their
+    own tyre error: the bmw320i's tyre fits a static curve worse); a model directory of one
+    car is refused on another in one clear line; on a car no model was trained for (a
+    heavier default car) ``default`` runs ``wheel-kf``."""
+    own = {v: estimators.make("wheel-kf-nn", _context(v)) for v in ("seed000", "bmw320i")}
+    assert own["seed000"].tyre_sigma_nm < own["bmw320i"].tyre_sigma_nm
+    estimators.save(own["seed000"], tmp_path / "m")
     with pytest.raises(UserError, match="trained for another car"):
-        estimators.make("wheel-kf-nn", _context("bmw320i"))
-    default = estimators.make("default", _context("bmw320i"))
-    assert [part.name for part in default._parts][1] == "wheel-kf"
+        estimators.make(str(tmp_path / "m"), _context("bmw320i"))
+    context = _context()
+    heavier = estimators.EstimatorContext(
+        dataclasses.replace(context.params, mass_kg=context.params.mass_kg + 100.0),
+        context.control_dt_s)
+    assert [part.name for part in estimators.make("default", heavier)._parts] == ["ekf",
+                                                                                 "wheel-kf"]
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda state: state.update(tyre_sigma_nm=-1.0), "tyre_sigma_nm -1.0 is not in"),
+    (lambda state: state.pop("tyre_sigma_nm"), "tyre_sigma_nm"),
+])
+def test_a_model_with_a_bad_tyre_error_is_refused(tmp_path, edit, message):
+    estimators.save(estimators.make("wheel-kf-nn", _context()), tmp_path / "m")
+    path = tmp_path / "m" / "model.json"
+    meta = json.loads(path.read_text())
+    edit(meta["state"])
+    path.write_text(json.dumps(meta))
+    with pytest.raises(UserError, match=message):
+        estimators.make(str(tmp_path / "m"), _context())
+
+
+@pytest.mark.parametrize("vehicle", ["seed000", "bmw320i"])
+def test_on_split_friction_the_low_side_wheels_find_their_road(vehicle):
+    """``split-mu-braking`` (mu 1.0 left, 0.3 right) under abs-rules: the friction sensor
+    reads one load-weighted value (0.65) for the car; the right wheels, which abs-rules holds
+    at their peak, end the braking (the last tick above 5 m/s) with their friction state
+    nearer their road's 0.3 than the sensor. (A wheel held below its peak says nothing of its
+    friction: the high side's states stay near the sensor's.)"""
+    from mjslip.runs import run
+
+    plan = make_plan(load("split-mu-braking", vehicle=vehicle), 0, "abs-rules")
+    log = run.simulate(plan).as_dict()
+    est = estimators.make("wheel-kf-nn", estimators.EstimatorContext(plan.params,
+                                                                     plan.control_dt_s))
+    rows = estimators.inputs_of(log, est.inputs)
+    last = int(np.flatnonzero(log["vx_mps"] > 5.0)[-1])
+    est.reset()
+    for x in rows[:last + 1]:
+        est.step(x)
+    sensed = log["sensor_mu"][last]
+    for i, w in ((1, "fr"), (3, "rr")):
+        road = log[f"mu_{w}"][last]
+        assert road == 0.3
+        assert abs(est._x[i, 2] - road) < 0.6 * abs(sensed - road), (w, est._x[i, 2], sensed)
