@@ -35,7 +35,7 @@ def ekf_step_for(model):
     params_type = model.params_type
     g = GRAVITY_MPS2
 
-    @njit
+    @njit(identity=f"{__name__}.{model.name}.network_force")
     def network_force(tan_alpha, load, mu, a1, a2, lo, hi, has_mu, feat, hidden):
         """The learned Fy / Fz at one point, features clipped to [lo, hi]."""
         n_hidden = a1.shape[0]
@@ -54,7 +54,7 @@ def ekf_step_for(model):
             fy += a2[0, j] * np.tanh(z)
         return fy
 
-    @njit
+    @njit(identity=f"{__name__}.{model.name}.tyre_forces")
     def tyre_forces(kappa, tan_alpha, fz, mu, fz0, tyre, a1, a2, lo, hi, friction, has_mu,
                     feat, hidden):
         """(Fx, Fy) of one tyre: the tyre law, or the learned lateral one when a1 has rows.
@@ -71,7 +71,7 @@ def ekf_step_for(model):
         ratio = min(max(0.5 * (fy1 - fy2), -1.0), 1.0)
         return 0.0, ratio * friction * (mu if has_mu else 1.0) * fz
 
-    @njit
+    @njit(identity=f"{__name__}.{model.name}.single_track")
     def single_track(vy, r, delta, vx, ax, mu, omega_f, omega_r, combined, car, tyre,
                      a1, a2, lo, hi, friction, has_mu, feat, hidden):
         m, iz, a, b, h, fz0_f, fz0_r, radius = (car[0], car[1], car[2], car[3], car[4],
@@ -97,7 +97,7 @@ def ekf_step_for(model):
         ay = (front + rear) / m
         return ay - r * vx, (a * front - b * rear) / iz, ay
 
-    @njit
+    @njit(identity=f"{__name__}.{model.name}.ekf_step")
     def ekf_step(x, p, delta, vx, ax, ay_meas, r_meas, mu, omega_f, omega_r, combined, car,
                  tyre_fields, q, rm, dt, hv, hr, a1, a2, lo, hi, friction, has_mu):
         tyre = params_type(*tyre_fields)
@@ -153,7 +153,7 @@ def ekf_step_for(model):
         p[1, 0] = m10 * pp00 + m11 * pp10
         p[1, 1] = m10 * pp01 + m11 * pp11
 
-    @njit
+    @njit(identity=f"{__name__}.{model.name}.model_at")
     def model_at(vy, r, delta, vx, ax, mu, omega_f, omega_r, combined, car, tyre_fields,
                  a1, a2, lo, hi, friction, has_mu):
         """(vy', r', ay) at arrays of states."""

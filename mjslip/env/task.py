@@ -132,7 +132,7 @@ class VehicleTask(base.Task):
 
     def _estimate_keys(self, physics: Physics) -> tuple[str, ...]:
         if self.estimator is None and self.plan.estimator is not None:
-            self.estimator = make_estimator(self.plan, physics.car)
+            self.estimator = make_estimator(self.plan)
         return tuple(f"estimate/{n}" for n in (self.estimator.outputs if self.estimator else ()))
 
     def observation_spec(self, physics: Physics) -> collections.OrderedDict:

@@ -39,11 +39,12 @@ diverged (a wheel off the road, a non-finite state, a MuJoCo warning: ``end.mess
 the time and quantity); it was interrupted (Ctrl-C, SIGTERM)."""
 
 
-def make_estimator(plan: RunPlan, car: CarPhysics):
-    """The plan's estimator built for this car (None when the plan has none)."""
+def make_estimator(plan: RunPlan):
+    """The plan's estimator built for its car (None when the plan has none). Built before the
+    car, so that a model it refuses is refused before the physics compiles."""
     if plan.estimator is None:
         return None
-    context = estimators.EstimatorContext(car.params, plan.control_dt_s)
+    context = estimators.EstimatorContext(plan.params, plan.control_dt_s)
     return estimators.make(plan.estimator, context)
 
 
@@ -58,6 +59,7 @@ def simulate(plan: RunPlan, on_tick=None, controller=None) -> Episode:
     """Run the plan once (``on_tick``: see ``Simulation.run``); returns the episode.
     ``controller``: an instance to run instead of the plan's registered one (a tuning grid's
     candidate, built for this plan)."""
+    estimator = make_estimator(plan)
     car = CarPhysics(plan.world)
     sc = plan.scenario
     sim = Simulation(car, sc.sim.control_rate_hz, sc.sim.noise, plan.seed, sc.sim.timing,
@@ -65,7 +67,7 @@ def simulate(plan: RunPlan, on_tick=None, controller=None) -> Episode:
     if controller is None:
         controller = controllers.make(plan.controller, plan, plan.seed)
     return sim.run(controller, plan.duration_s,
-                   plan.entry_speed_mps, estimator=make_estimator(plan, car),
+                   plan.entry_speed_mps, estimator=estimator,
                    start_pose=plan.start_pose, on_tick=on_tick,
                    cornering=plan.start_cornering)
 

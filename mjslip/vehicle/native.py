@@ -63,11 +63,21 @@ numba.config.CACHE_DIR = str(cache_dir())
 _njit_cached = numba.njit(cache=True)
 
 
-def njit(func):
-    """``numba.njit(cache=True)`` with a process-independent identity (see the module doc)."""
+def njit(func=None, *, identity: str | None = None):
+    """``numba.njit(cache=True)`` with a process-independent identity (see the module doc).
+
+    A module-level function's identity is its module and name. A closure's name is not
+    unique (one per tyre model, say), so one that another compiled function captures must
+    be given its own ``identity`` (``@njit(identity=...)``), or the capturing function is
+    compiled again in every process.
+    """
+    if func is None:
+        return lambda f: njit(f, identity=identity)
     dispatcher = _njit_cached(func)
-    if "<locals>" not in func.__qualname__:  # a closure's name is not unique
-        dispatcher._set_uuid(f"{func.__module__}.{func.__qualname__}")
+    if identity is None and "<locals>" not in func.__qualname__:
+        identity = f"{func.__module__}.{func.__qualname__}"
+    if identity is not None:
+        dispatcher._set_uuid(identity)
     return dispatcher
 
 
