@@ -55,6 +55,7 @@ REFUSED = [
     ["run", "straight", "--speed", "fast"],
     ["run", "straight", "--set", "road.mu=7"],
     ["run", "straight", "--controller", "pdi"],
+    ["run", "straight", "--estimator", "ekff"],
     ["run", "straight", "--out", ""],
     ["sweep", "no-such-scenario", "--out", "x"],
 ]
