@@ -54,6 +54,7 @@ REFUSED = [
     ["run", "no-such-scenario"],
     ["run", "straight", "--speed", "fast"],
     ["run", "straight", "--set", "road.mu=7"],
+    ["run", "straight", "--set", "car.tyre_shape=1.2"],
     ["run", "straight", "--controller", "pdi"],
     ["run", "straight", "--estimator", "ekff"],
     ["run", "straight", "--out", ""],

@@ -451,9 +451,8 @@ def car_overrides(tyre_model: str | None = None) -> dict[str, Override]:
 
     tyre_model: the car's tyre model (default: the one ``assets/car.xml`` names).
     """
-    model = tyres.get(tyre_model or _default_tyre_model())
     keys = dict(BODY_OVERRIDES)
-    for name, p in model.parameters.items():
+    for name, p in tyres.parameters(tyre_model or _default_tyre_model()).items():
         keys[f"tyre_{name}"] = Override(p.low, p.high, p.doc, _set_numeric(f"tyre_{name}"),
                                         p.low_open)
     return keys

@@ -36,16 +36,7 @@ import dataclasses
 from typing import Any, NamedTuple
 
 from mjslip.registry import Registry
-
-
-@dataclasses.dataclass(frozen=True)
-class Parameter:
-    """What a tyre parameter is and which values it may take (inclusive range)."""
-
-    doc: str
-    low: float
-    high: float
-    low_open: bool = True
+from mjslip.vehicle.tyres._parameters import BY_MODEL, Parameter
 
 
 @dataclasses.dataclass(frozen=True, eq=False)  # compared and hashed by identity
@@ -70,6 +61,9 @@ REGISTRY: Registry[TyreModel] = Registry("tyre model", __name__)
 
 
 def register(model: TyreModel) -> TyreModel:
+    if model.name in BY_MODEL and model.parameters is not BY_MODEL[model.name]:
+        raise ValueError(f"tyre model {model.name!r}: its parameters are not its table in "
+                         "_parameters (the one place they are written)")
     missing = set(model.params_type._fields) ^ set(model.parameters)
     if missing:
         raise ValueError(f"tyre model {model.name!r}: parameters and params_type differ in "
@@ -79,3 +73,9 @@ def register(model: TyreModel) -> TyreModel:
 
 def get(name: str) -> TyreModel:
     return REGISTRY.get(name, flag="tyre_model")
+
+
+def parameters(name: str) -> dict[str, Parameter]:
+    """A tyre model's parameter table, without importing its compiled code where the model's
+    table lives in ``_parameters`` (every shipped model's)."""
+    return BY_MODEL[name] if name in BY_MODEL else get(name).parameters

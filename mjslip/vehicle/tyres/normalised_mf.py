@@ -53,8 +53,8 @@ from numba.extending import overload
 
 from mjslip.vehicle import tyres
 from mjslip.vehicle.native import njit
-from mjslip.vehicle.tyres.transient import (REFERENCE_SPEED_FLOOR_MPS, TRANSIENT_PARAMETERS,
-                                             deflection_step)
+from mjslip.vehicle.tyres._parameters import NORMALISED_MF
+from mjslip.vehicle.tyres.transient import REFERENCE_SPEED_FLOOR_MPS, deflection_step
 
 
 class TyreParams(NamedTuple):
@@ -192,19 +192,12 @@ def forces(kappa, tan_alpha, fz_n, mu, fz0_n, p: TyreParams):
     return steady_state_forces(kappa, tan_alpha, fz_n, mu, cx, cy, p.shape_factor)
 
 
-P = tyres.Parameter
 MODEL = tyres.register(tyres.TyreModel(
     name="normalised-mf",
     description="normalised-slip Magic Formula on a friction circle, initial slopes exactly "
                 "C_kappa and C_alpha, peak mu Fz, bounded carcass-deflection transients",
     params_type=TyreParams,
-    parameters={
-        "longitudinal_stiffness_n": P("C_kappa per tyre at its static load, N", 0, 1e7),
-        "cornering_stiffness_n_per_rad": P("C_alpha per tyre at its static load, N/rad", 0, 1e7),
-        "load_sensitivity": P("eps in C(Fz) = C0 (Fz/Fz0)^(1-eps)", 0, 1.0, low_open=False),
-        "shape_factor": P("Magic Formula shape factor C", 1.0, 2.0),
-        **TRANSIENT_PARAMETERS,
-    },
+    parameters=NORMALISED_MF,
     state_names=("u_m", "v_m"),
     step=step,
     forces=forces,

@@ -44,9 +44,9 @@ import numpy as np
 
 from mjslip.vehicle import tyres
 from mjslip.vehicle.native import njit
+from mjslip.vehicle.tyres._parameters import PAC2002
 from mjslip.vehicle.tyres.normalised_mf import _where, rolling_resistance_moment
-from mjslip.vehicle.tyres.transient import (REFERENCE_SPEED_FLOOR_MPS, TRANSIENT_PARAMETERS,
-                                             deflection_step)
+from mjslip.vehicle.tyres.transient import REFERENCE_SPEED_FLOOR_MPS, deflection_step
 
 
 class Pac2002Params(NamedTuple):
@@ -163,28 +163,12 @@ def step(state, vx_mps, vy_mps, omega_radps, fz_n, mu, fz0_n, radius_m, p: Pac20
             rolling_resistance_moment(omega_radps, fz_n, radius_m, p.rolling_resistance))
 
 
-P = tyres.Parameter
-_COEFFICIENT = (-1e3, 1e3)
 MODEL = tyres.register(tyres.TyreModel(
     name="pac2002",
     description="PAC2002 Magic Formula (CommonRoad's use: zero camber, dfz = 0), combined slip "
                 "by the PAC2002 weights, friction scaled by road mu, bounded transients",
     params_type=Pac2002Params,
-    parameters={
-        **{name: P(f"PAC2002 coefficient {name}", *_COEFFICIENT) for name in (
-            "p_ex1", "p_ey1", "p_ky1", "r_bx2", "r_ex1", "r_hx1", "r_by2", "r_by3", "r_ey1",
-            "r_hy1")},
-        "p_cx1": P("PAC2002 shape factor Cfx", 0.1, 3.0),
-        "p_dx1": P("PAC2002 longitudinal friction mu_x at nominal load", 0.1, 3.0),
-        "p_kx1": P("PAC2002 slip stiffness Kfx / Fz", 0.1, 200.0),
-        "p_cy1": P("PAC2002 shape factor Cfy", 0.1, 3.0),
-        "p_dy1": P("PAC2002 lateral friction mu_y", 0.1, 3.0),
-        "r_bx1": P("PAC2002 combined Fx slope factor", 0.0, 1e3),
-        "r_cx1": P("PAC2002 combined Fx shape factor", 0.1, 3.0),
-        "r_by1": P("PAC2002 combined Fy slope factor", 0.0, 1e3),
-        "r_cy1": P("PAC2002 combined Fy shape factor", 0.1, 3.0),
-        **TRANSIENT_PARAMETERS,
-    },
+    parameters=PAC2002,
     state_names=("u_m", "v_m"),
     step=step,
     forces=forces,

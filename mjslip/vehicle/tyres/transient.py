@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from mjslip.vehicle import tyres
 from mjslip.vehicle.native import njit
 
 REFERENCE_SPEED_FLOOR_MPS = 0.01
@@ -59,17 +58,3 @@ def deflection_step(x_m, slip_velocity_mps, ref_speed_mps, secant_n, stiffness_n
     mean_rate = (x_new - x_m) / dt_s
     return x_new, stiffness_n_per_m * x_new + damping_n_s_per_m * mean_rate
 
-
-TRANSIENT_PARAMETERS = {
-    "relaxation_length_longitudinal_m": tyres.Parameter("sigma_x (sigma_kappa), m", 0.01, 2.0,
-                                                        low_open=False),
-    "relaxation_length_lateral_m": tyres.Parameter("sigma_y (sigma_alpha), m", 0.01, 3.0,
-                                                   low_open=False),
-    "low_speed_damping_n_s_per_m": tyres.Parameter("carcass damping at standstill, N s/m", 0,
-                                                   1e6, low_open=False),
-    "low_speed_blend_mps": tyres.Parameter("speed by which the low-speed damping has faded "
-                                           "out, m/s", 0.1, 20),
-    "rolling_resistance": tyres.Parameter("rolling-resistance coefficient", 0, 0.1,
-                                          low_open=False),
-}
-"""The parameters every model with these transients has (their names in its record)."""
