@@ -105,7 +105,8 @@ def tyre_rows(episodes, stride: int, params):
 class WheelKfNn(WheelKf):
     name = "wheel-kf-nn"
     description = ("wheel-kf with the road's torque from a longitudinal tyre learned from the "
-                   "training data (Fx / (mu Fz) against slip ratio, load and friction)")
+                   "training data (Fx / (mu Fz) against slip ratio, load and friction) and a "
+                   "friction per wheel")
     oracle = False
     trainable = True
     inputs = WheelKf.inputs + ("imu_ay_mps2", "sensor_mu")
