@@ -62,7 +62,8 @@ import numpy as np
 from mjslip.constants import WHEELS
 from mjslip.estimators import EstimatorContext, register
 from mjslip.estimators.learning.network import MLP
-from mjslip.estimators.wheel_slip import WheelKf, _delivered, _ground_speed, _slip, _wheel_speed
+from mjslip.estimators.wheel_slip import WheelKf, _ground_speed, _slip, _wheel_speed
+from mjslip.vehicle.actuators import motor_torque
 from mjslip.vehicle.native import njit
 from mjslip.vehicle.peak_slip import _loads, PeakSlip
 
@@ -70,8 +71,6 @@ MU_FLOOR = 0.1
 """The friction estimate is held at or above this."""
 MAX_SLIP_ANGLE_RAD = 0.03
 MIN_TRAINING_SPEED_MPS = 3.0
-TYRE_SIGMA_NM = 20.0
-"""The tyre's error a tick before training (a trained model carries its own)."""
 ROBUST_SIGMA = 1.4826
 """A normal distribution's standard deviation over its median absolute deviation."""
 RESIDUAL_WALK_NM_PER_SQRT_S = 10.0
@@ -123,7 +122,7 @@ class WheelKfNn(WheelKf):
         self.friction = 1.0
         peak = PeakSlip(context.params)
         self._loads = peak.load_coefficients()
-        self._set_tyre_sigma(TYRE_SIGMA_NM)
+        self.tyre_sigma_nm = None  # the tyre's error a tick: the trained model's (module doc)
         self._q = RESIDUAL_WALK_NM_PER_SQRT_S ** 2 * self._dt
         self._q_mu = FRICTION_WALK_PER_SQRT_S ** 2 * self._dt
         self._revert = float(-np.expm1(-self._dt / FRICTION_TIME_CONSTANT_S))
@@ -263,7 +262,7 @@ def _step(x, state, cov, v, out, dt, radius, inertia, offset, front, a, gain, q_
     k = dt / inertia
     jac = np.zeros((3, 3))
     for w in range(4):
-        torque = _delivered(drive[w], omega_meas[w], motor) - brake[w]
+        torque = motor_torque(drive[w], omega_meas[w], motor[0], motor[1]) - brake[w]
         if np.isnan(state[w, 0]):
             state[w, 0], state[w, 1], state[w, 2] = omega_meas[w], 0.0, sensed
             cov[w] = 0.0
@@ -278,6 +277,7 @@ def _step(x, state, cov, v, out, dt, radius, inertia, offset, front, a, gain, q_
         unit = friction * mu * loads[w] * radius
         omega, stiffness = _implicit(state[w, 0], k * (torque - state[w, 1]), k, unit,
                                      radius, v_wheel, ground, share, mu, a1, a2, lo, hi)
+        # The ratio and its slope in mu at omega' itself, for the friction's Jacobian.
         ratio, _, slope_mu = _tyre(a1, a2, lo, hi, (omega * radius - v_wheel) / ground,
                                    share, mu)
         den = max(1.0 + k * stiffness, 0.1)

@@ -37,6 +37,7 @@ import numpy as np
 from mjslip.constants import WHEELS
 from mjslip.estimators import Estimator, EstimatorContext, register
 from mjslip.estimators.ekf import WHEEL_SPEEDS
+from mjslip.vehicle.actuators import motor_torque
 from mjslip.vehicle.brakes import DRIVE_COLUMNS as DRIVE, WHEEL_BRAKE_READINGS as BRAKE
 from mjslip.vehicle.native import njit
 from mjslip.vehicle.params import FRONT
@@ -97,15 +98,6 @@ def _ground_speed(v, vx, ax, dt, gain):
 
 
 @njit
-def _delivered(drive, omega, motor):
-    """The drive torque the motor delivers at the measured spin rate: its controller's torque
-    within the power limit (power / spin rate), none past its top speed (``motor``: the
-    power in W and the top speed in rad/s, as the car's motor has them)."""
-    omega = abs(omega)
-    return 0.0 if omega >= motor[1] else min(drive, motor[0] / max(omega, 1e-6))
-
-
-@njit
 def _wheel_speed(v, yaw_rate, steer, offset, front, a):
     """The speed over ground of a wheel along its heading (the module doc)."""
     v_wheel = v + yaw_rate * offset
@@ -127,7 +119,7 @@ def _step(x, state, cov, v, out, dt, radius, inertia, offset, front, a, gain, q,
     drive, brake = x[8:12], x[12:16]
     v = _ground_speed(v, vx, ax, dt, gain)
     for w in range(4):
-        torque = _delivered(drive[w], omega_meas[w], motor) - brake[w]
+        torque = motor_torque(drive[w], omega_meas[w], motor[0], motor[1]) - brake[w]
         if np.isnan(state[w, 0]):
             state[w, 0], state[w, 1], state[w, 2] = omega_meas[w], torque, torque
             cov[w, 0, 0], cov[w, 0, 1], cov[w, 1, 0], cov[w, 1, 1] = r, 0.0, 0.0, 1e8
@@ -142,25 +134,20 @@ def _step(x, state, cov, v, out, dt, radius, inertia, offset, front, a, gain, q,
         p00, p01, p11 = cov[w, 0, 0], cov[w, 0, 1], cov[w, 1, 1]
         p11 += (spread * change) ** 2
         # P = A P A' + Q with A = [[1, -k], [0, 1]].
-        _update(state, cov, w, omega, omega_meas[w], 1.0, -k, p00, p01, p11, 0.0, q, r)
+        n00 = p00 - 2 * k * p01 + k * k * p11
+        n01 = p01 - k * p11
+        n11 = p11 + q
+        # Update on the measured omega.
+        s = n00 + r
+        g0, g1 = n00 / s, n01 / s
+        innovation = omega_meas[w] - omega
+        state[w, 0] = max(omega + g0 * innovation, 0.0)
+        state[w, 1] = state[w, 1] + g1 * innovation
+        cov[w, 0, 0] = (1 - g0) * n00
+        cov[w, 0, 1] = (1 - g0) * n01
+        cov[w, 1, 0] = cov[w, 0, 1]
+        cov[w, 1, 1] = n11 - g1 * n01
         out[w] = _slip(state[w, 0], radius, v,
                        _wheel_speed(v, yaw_rate, steer, offset[w], front[w], a))
     return v
 
-
-@njit
-def _update(state, cov, w, omega, measured, a00, a01, p00, p01, p11, q_omega, q_force, r):
-    """Propagate the covariance by A = [[a00, a01], [0, 1]] (plus Q), then correct the
-    predicted (omega, F) of wheel w on its measured speed (omega held >= 0)."""
-    n00 = a00 * a00 * p00 + 2 * a00 * a01 * p01 + a01 * a01 * p11 + q_omega
-    n01 = a00 * p01 + a01 * p11
-    n11 = p11 + q_force
-    s = n00 + r
-    g0, g1 = n00 / s, n01 / s
-    innovation = measured - omega
-    state[w, 0] = max(omega + g0 * innovation, 0.0)
-    state[w, 1] = state[w, 1] + g1 * innovation
-    cov[w, 0, 0] = (1 - g0) * n00
-    cov[w, 0, 1] = (1 - g0) * n01
-    cov[w, 1, 0] = cov[w, 0, 1]
-    cov[w, 1, 1] = n11 - g1 * n01

@@ -35,6 +35,16 @@ from mjslip.vehicle.timing import Timing, lag_gain
 
 
 
+@njit
+def motor_torque(torque_nm, spin_radps, power_max_w, speed_max_radps):
+    """The drive torque a wheel's motor gives for a command at a spin rate: the command's
+    drive part within the power limit (power / spin rate), none past the top speed."""
+    omega = abs(spin_radps)
+    if omega >= speed_max_radps:
+        return 0.0
+    return min(max(torque_nm, 0.0), power_max_w / max(omega, 1e-6))
+
+
 class Actuators:
     """Torque dynamics of one car's four wheels, stepped once per control tick."""
 

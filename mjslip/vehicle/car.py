@@ -37,6 +37,7 @@ import numpy as np
 from mjslip.constants import WHEELS
 from mjslip.vehicle import tyres
 from mjslip.vehicle import native
+from mjslip.vehicle.actuators import motor_torque
 from mjslip.vehicle.native import mj_step1, mj_step2, njit
 from mjslip.vehicle.params import VehicleParams, vehicle_params
 from mjslip.vehicle.world import World
@@ -300,9 +301,7 @@ def _command(steer_rad, torque_nm, hold_s, steer_act, steer_ctrl, torque_ctrl, b
     # Positive torque drives (the motor, power- and speed-limited); negative
     # brakes (dry friction).
     for i in range(torque_nm.shape[0]):
-        omega = abs(spin[i])
-        drive = min(max(torque_nm[i], 0.0), power_max / max(omega, 1e-6))
-        torque_ctrl[i] = drive if omega < speed_max else 0.0
+        torque_ctrl[i] = motor_torque(torque_nm[i], spin[i], power_max, speed_max)
         brake_capacity[i] = max(-torque_nm[i], 0.0)
     # Aerodynamic drag on the chassis, held over the control tick.
     speed = np.hypot(planar_vel[0], planar_vel[1])
