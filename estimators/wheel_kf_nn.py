@@ -225,27 +225,40 @@ def _tyre(a1, a2, lo, hi, kappa, load, mu):
 def _implicit(omega, push, k, unit, radius, v_wheel, ground, load, mu, a1, a2, lo, hi):
     """The backward-Euler step of I domega/dt = T - R Fx(kappa(omega)) - b over a tick:
     the omega' >= 0 with omega' = omega + push - k F(omega'), push = k (T - b), F = unit *
-    the network's ratio. The left side minus the right grows with omega' wherever the tyre's
-    slope is above -I / dt (everywhere on a tyre: past its peak it falls slowly), so the
-    root is unique; safeguarded Newton within the bracket that |F| <= unit gives. Returns
-    omega' and dF/domega there."""
+    the network's ratio. The left side minus the right, g, is continuous, <= 0 at the
+    bracket's low end and >= 0 at its high end (|F| <= unit), so a root lies within; it is
+    unique where 1 + k dF/domega > 0, which holds except past the peak at a few m/s.
+    Newton's step where it lands inside the bracket and at least halves |g|, else bisection:
+    at most about 40 evaluations, 1e-10 rad/s. Returns omega' and dF/domega there."""
     low = max(omega + push - k * unit, 0.0)
     high = max(omega + push + k * unit, 0.0)
+    if low == 0.0:
+        # A wheel braked to a stop within the tick: omega' = 0 when g >= 0 there already.
+        ratio, dratio, _ = _tyre(a1, a2, lo, hi, -v_wheel / ground, load, mu)
+        if -omega - push + k * unit * ratio >= 0.0:
+            return 0.0, unit * dratio * radius / ground
     x = min(max(omega, low), high)
-    slope = 0.0
-    for _ in range(12):
+    slope, last = 0.0, np.inf
+    for _ in range(80):
         ratio, dratio, _ = _tyre(a1, a2, lo, hi, (x * radius - v_wheel) / ground, load, mu)
         slope = unit * dratio * radius / ground
         g = x - omega - push + k * unit * ratio
+        # Converged: tested before the bracket moves (the root itself must not become a
+        # bracket end to bisect away from).
+        if abs(g) < 1e-10:
+            return x, slope
         if g > 0.0:
             high = x
         else:
             low = x
-        step = g / max(1.0 + k * slope, 0.1)
-        nxt = x - step
-        if not low < nxt < high:
+        den = 1.0 + k * slope
+        nxt = x - g / den if den > 0.1 else low - 1.0
+        # Bisection where Newton leaves the bracket or stalls (it can shuttle between the
+        # flat ends of the force curve across its steep middle).
+        if not low < nxt < high or abs(g) > 0.5 * last:
             nxt = 0.5 * (low + high)
-        if abs(nxt - x) < 1e-9 or high - low < 1e-9:
+        last = abs(g)
+        if high - low < 1e-10:
             return nxt, slope
         x = nxt
     return x, slope
@@ -294,7 +307,15 @@ def _step(x, state, cov, v, out, dt, radius, inertia, offset, front, a, gain, q_
 @njit
 def _update3(s, p, jac, measured, q_omega, q_force, q_mu, r):
     """P = J P J' + Q, then the correction of (omega, b, mu) on the measured omega."""
-    n = jac @ p @ jac.T
+    # J P J' written out: numba's @ calls BLAS, whose kernels differ between CPUs.
+    n = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for a in range(3):
+                for b in range(3):
+                    acc += jac[i, a] * p[a, b] * jac[j, b]
+            n[i, j] = acc
     n[0, 0] += q_omega
     n[1, 1] += q_force
     n[2, 2] += q_mu

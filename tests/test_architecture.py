@@ -217,6 +217,20 @@ def test_numba_cache_is_keyed_by_the_source_hash(tmp_path, user_dir):
     assert Path(cache) == base / digest and len(digest) == 16
 
 
+def test_the_cache_key_covers_every_compiled_module():
+    """Every module that compiles code, the estimators' and controllers' too (mapped
+    beside the package in a source tree), is among the sources the cache key hashes: a
+    compiled filter inlines helpers from other files, which numba's own check misses."""
+    import mjslip.controllers
+    import mjslip.estimators
+    from mjslip.vehicle import native
+    hashed = set(native.source_files())
+    for package in (mjslip.estimators, mjslip.controllers):
+        folder = Path(package.__file__).parent
+        assert set(folder.rglob("*.py")) <= hashed, folder
+    assert Path(native.__file__).resolve() in hashed
+
+
 def test_libmujoco_is_the_library_the_bindings_loaded():
     import mujoco
 
@@ -237,3 +251,17 @@ def test_every_package_is_listed_for_the_wheel():
     on_disk = {".".join([package, *p.parent.relative_to(folder).parts])
                for package, folder in FOLDERS.items() for p in folder.rglob("__init__.py")}
     assert on_disk <= listed, sorted(on_disk - listed)
+
+
+def test_compiled_linear_algebra_works_with_the_deferred_blas_probe():
+    """numba's check for BLAS is left to the first function that needs it (mjslip's
+    start-up): a compiled dot product and solve still give numpy's answers."""
+    code = ("import numpy as np, mjslip.vehicle.native as n, numba\n"
+            "f = numba.njit(lambda a, b: (np.dot(a, b), np.linalg.solve(a, b)))\n"
+            "a = np.array([[2.0, 1.0], [1.0, 3.0]]); b = np.array([1.0, 2.0])\n"
+            "d, x = f(a, b)\n"
+            "assert np.allclose(d, a @ b) and np.allclose(x, [0.2, 0.6]), (d, x)\n"
+            "print('ok')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]

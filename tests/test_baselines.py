@@ -73,3 +73,20 @@ def test_the_learned_tyre_lowers_the_slip_error_of_the_abs_stop(braking):
     rms = lambda e: float(np.sqrt(np.mean(e[:, fast] ** 2)))  # noqa: E731
     assert rms(estimate - truth) < 0.8 * rms(without - truth)
     assert abs((estimate - truth)[:, fast].mean()) <= 0.003
+
+
+def test_the_slip_estimate_is_continuous_in_the_wheel_speeds(braking):
+    """The same stop's readings with every wheel speed moved by 1e-9 rad/s: no estimate
+    above 5 m/s moves by more than 1e-4 (measured 6e-5, linear in the change: the stiff
+    wheel near 5 m/s amplifies it; a step solve that ends on its iteration count instead of
+    a root jumped by 0.024 here, and would differ between CPUs whose last bits differ)."""
+    plan, log, _ = braking["abs-rules"]
+    est = estimators.make("wheel-kf-nn", estimators.EstimatorContext(plan.params,
+                                                                     plan.control_dt_s))
+    x = estimators.inputs_of(log, est.inputs)
+    moved = x.copy()
+    speeds = [est.inputs.index(f"wheel_speed_{w}_radps") for w in WHEELS]
+    moved[:, speeds] += 1e-9
+    fast = log["vx_mps"] > 5.0
+    change = np.abs(est.predict(moved) - est.predict(x))[fast]
+    assert change.max() < 1e-4

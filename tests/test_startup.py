@@ -12,7 +12,8 @@ import sys
 
 import pytest
 
-HEAVY = ("mujoco", "numba", "matplotlib", "scipy", "torch", "pyarrow", "clarabel")
+HEAVY = ("mujoco", "numba", "matplotlib", "scipy", "scipy.linalg", "torch", "pyarrow",
+         "clarabel")
 
 
 # One fresh interpreter runs the commands one after another, each with its own stderr (its
@@ -84,10 +85,12 @@ def test_a_bad_argument_is_refused_before_any_simulation_code_loads(args, refuse
 
 def test_a_run_loads_no_plotting_training_or_course_solver(refused_then_run):
     """A plain run without plots on a road without cones: no matplotlib, torch, scipy's
-    splines or the course solver."""
+    splines or the course solver, and no scipy.linalg (0.2-0.3 s; the compiled tick calls
+    no BLAS, and numba's own probe for it is deferred)."""
     status, loaded, err = refused_then_run[1]
     assert status == 0, err
     assert "matplotlib" not in loaded and "torch" not in loaded and "clarabel" not in loaded
+    assert "scipy.linalg" not in loaded
     assert {"mujoco", "numba", "pyarrow"} <= set(loaded)
 
 

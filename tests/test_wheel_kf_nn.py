@@ -82,6 +82,31 @@ def test_the_wheel_step_solves_backward_euler(shipped, v_mps, torque_nm):
         assert abs(residual) < 1e-8 or (new == 0.0 and residual > 0.0)
 
 
+def test_the_wheel_step_converges_on_every_state_a_stop_visits(shipped):
+    """The same equation on 5000 random states (0.5-35 m/s, -2000 to 2000 N m, mu 0.2-1.0,
+    0.6-1.4 of the static load, the wheel anywhere from locked to 1.5 x free rolling), each
+    to 1e-8 rad/s: the solve ends on a root, never on the iteration count (a Newton step
+    that lands on the root must not be taken for a bracket end and bisected away)."""
+    a1, a2, lo, hi = shipped._net
+    p, dt = shipped.context.params, shipped.context.control_dt_s
+    radius, k = p.wheel_radius_m, dt / p.spin_inertia_kgm2
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(5000):
+        v, torque = rng.uniform(0.5, 35.0), rng.uniform(-2000.0, 2000.0)
+        mu, share = rng.uniform(0.2, 1.0), rng.uniform(0.6, 1.4)
+        omega = rng.uniform(0.0, 1.5) * v / radius
+        unit = shipped.friction * mu * share * p.static_load_n[0] * radius
+        push, ground = k * torque, max(v, 0.5)
+        new, _ = wheel_kf_nn._implicit(omega, push, k, unit, radius, v, ground, share, mu,
+                                       a1, a2, lo, hi)
+        ratio = wheel_kf_nn._tyre(a1, a2, lo, hi, (new * radius - v) / ground, share, mu)[0]
+        residual = new - omega - push + k * unit * ratio
+        if not (new == 0.0 and residual > 0.0):
+            worst = max(worst, abs(residual))
+    assert worst < 1e-8
+
+
 def test_each_shipped_car_gets_its_own_model_and_another_car_the_plain_filter(tmp_path):
     """A shipped name loads the model of the run's car (both presets have one, with their
     own tyre error: the bmw320i's tyre fits a static curve worse); a model directory of one

@@ -155,7 +155,12 @@ def _observe_into(table, k, t_s, exact, rot, cm_vel, acc, gyro, steer_angles, po
     exact[_S_R] = gyro[2]
     exact[_S_VX] = cm_vel[0]
     exact[_S_STEER] = steer
-    exact[_S_MU] = np.dot(fz, mu) / total_fz if total_fz > 0 else 0.0
+    # A sum, not np.dot: numba's dot calls BLAS, whose kernels (and so the last bits) differ
+    # between CPUs, and whose first call imports scipy.linalg.
+    weighted = 0.0
+    for w in range(fz.shape[0]):
+        weighted += fz[w] * mu[w]
+    exact[_S_MU] = weighted / total_fz if total_fz > 0 else 0.0
     exact[_S_WHEEL:_S_WHEEL + _N_WHEELS] = spin
     exact[_S_X] = pos[0]
     exact[_S_Y] = pos[1]

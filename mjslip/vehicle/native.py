@@ -5,9 +5,11 @@ numba-compiled function per control tick, calling libmujoco directly, so no
 Python runs per physics step. ``njit`` caches compiled code on disk.
 
 numba checks a cached function only against its own file, not the files of
-the functions it inlines (the car's loop calls a tyre model's module). So
-mjslip's cache lives in a directory keyed by a hash of all of mjslip's
-sources: any edit starts a fresh cache. The directory is
+the functions it inlines (the car's loop calls a tyre model's module, an
+estimator's filter the wheel-slip helpers'). So mjslip's cache lives in a
+directory keyed by a hash of all of mjslip's sources, the estimators' and
+controllers' included (beside the package in a source tree, inside it in a
+wheel): any edit starts a fresh cache. The directory is
 ``$NUMBA_CACHE_DIR/mjslip/<hash>`` when the user sets NUMBA_CACHE_DIR, else
 ``~/.cache/mjslip/numba/<hash>`` (``$XDG_CACHE_HOME`` if set). This module
 sets ``numba.config.CACHE_DIR`` to it when imported: the one configuration
@@ -39,13 +41,21 @@ from pathlib import Path
 import numba
 
 _PACKAGE = Path(__file__).resolve().parents[1]  # the mjslip package
+_MAPPED = ("estimators", "controllers")  # mjslip.estimators, mjslip.controllers
+
+
+def source_files() -> list[Path]:
+    """Every Python source of the mjslip package, its mapped sub-packages included."""
+    roots = [_PACKAGE] + [_PACKAGE.parent / name for name in _MAPPED
+                          if not (_PACKAGE / name).is_dir() and (_PACKAGE.parent / name).is_dir()]
+    return sorted(source for root in roots for source in root.rglob("*.py"))
 
 
 def source_hash() -> str:
-    """SHA-256 (16 hex digits) of every Python source of the mjslip package."""
+    """SHA-256 (16 hex digits) of ``source_files()``: names and contents."""
     digest = hashlib.sha256()
-    for source in sorted(_PACKAGE.rglob("*.py")):
-        digest.update(str(source.relative_to(_PACKAGE)).encode())
+    for source in source_files():
+        digest.update(str(source.relative_to(_PACKAGE.parent)).encode())
         digest.update(source.read_bytes())
     return digest.hexdigest()[:16]
 
@@ -60,6 +70,29 @@ def cache_dir() -> Path:
 
 
 numba.config.CACHE_DIR = str(cache_dir())
+
+
+def _defer_blas_probe() -> None:
+    """numba imports scipy.linalg (0.2-0.3 s, most of it scipy's array-API shims) when it
+    first loads its compiler, only to learn that BLAS exists, which scipy, a dependency,
+    guarantees. The probe is left to the first function that calls BLAS: numba's linear
+    algebra resolves scipy's BLAS functions when such a function is compiled or run."""
+    try:
+        from numba.np import linalg
+    except ImportError:
+        return
+    probe = getattr(linalg, "ensure_blas", None)
+    if probe is None or "numba.np.arraymath" in __import__("sys").modules:
+        return
+
+    def ensure_blas():
+        linalg.ensure_blas = probe  # the real probe from now on
+        return None
+
+    linalg.ensure_blas = ensure_blas
+
+
+_defer_blas_probe()
 _njit_cached = numba.njit(cache=True)
 
 

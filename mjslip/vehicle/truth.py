@@ -30,7 +30,10 @@ def sideslip_rad(vx_mps, vy_mps):
 
 def horizontal_frame(rotation: np.ndarray, vector_body: np.ndarray) -> np.ndarray:
     """A body-frame vector in the horizontal frame of the heading (x fwd, y left, z up)."""
-    world = rotation @ vector_body
+    # Written out, not ``@``: compiled, that calls BLAS, whose kernels (and last bits)
+    # differ between CPUs.
+    world = (rotation[:, 0] * vector_body[0] + rotation[:, 1] * vector_body[1]
+             + rotation[:, 2] * vector_body[2])
     yaw = np.arctan2(rotation[1, 0], rotation[0, 0])
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([c * world[0] + s * world[1], -s * world[0] + c * world[1], world[2]])
