@@ -134,9 +134,9 @@ def libmujoco_path() -> str:
     return found[0]
 
 
-COMPILE_ESTIMATE = "15-25 s on 2 cores"
+COMPILE_ESTIMATE = "10-25 s on 2 cores"
 """What the first run of a tyre model's physics loop costs before it simulates (measured:
-``mjslip bench``'s ``first_run_s``, 14-21 s on this project's 2-core machines, loop, tick
+``mjslip bench``'s ``first_run_s``, 12-22 s on this project's 2-core machines, loop, tick
 and brake functions together)."""
 
 
