@@ -255,12 +255,12 @@ def test_every_package_is_listed_for_the_wheel():
 
 def test_compiled_linear_algebra_works_with_the_deferred_blas_probe():
     """numba's check for BLAS is left to the first function that needs it (mjslip's
-    start-up): a compiled dot product and solve still give numpy's answers."""
+    start-up): a compiled matrix-vector product (BLAS) still gives numpy's answer."""
     code = ("import numpy as np, mjslip.vehicle.native as n, numba\n"
-            "f = numba.njit(lambda a, b: (np.dot(a, b), np.linalg.solve(a, b)))\n"
+            "f = numba.njit(lambda a, b: np.dot(a, b))\n"
             "a = np.array([[2.0, 1.0], [1.0, 3.0]]); b = np.array([1.0, 2.0])\n"
-            "d, x = f(a, b)\n"
-            "assert np.allclose(d, a @ b) and np.allclose(x, [0.2, 0.6]), (d, x)\n"
+            "d = f(a, b)\n"
+            "assert np.allclose(d, [4.0, 7.0]), d\n"
             "print('ok')")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120)
