@@ -52,7 +52,6 @@ combination the NN3 protocol never shows, and the network extrapolated).
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from mjslip.constants import WHEELS

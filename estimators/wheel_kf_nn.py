@@ -33,8 +33,9 @@ prediction
 
 stiff below the peak (R^2 dFx/dkappa / (I v): hundreds per second at low speed, against 100
 ticks a second; an explicit step, or a linearised one from a state past the peak, jumps across
-the whole force curve and back), so each tick solves the backward-Euler step exactly
-(``_implicit``: unique where the tyre's slope is above -I / dt, as every tyre's is). The
+the whole force curve and back), so each tick solves the backward-Euler step to a root
+(``_implicit``: unique wherever the tyre's slope is above -I / dt, which holds except past
+the peak at a few m/s, where the bracket's root nearest the last omega is taken). The
 model's error enters as a torque noise a tick whose size is the network's own: the robust
 standard deviation (1.4826 times the median absolute residual) of the road's torque it
 predicts on its training rows, kept in the model (``tyre_sigma_nm``: 13.9 N m on the default
@@ -55,7 +56,6 @@ gives both filters' errors beside the kinematic formula's on the scored runs.
 """
 
 from __future__ import annotations
-
 
 import numpy as np
 
@@ -252,9 +252,10 @@ def _implicit(omega, push, k, unit, radius, v_wheel, ground, load, mu, a1, a2, l
         else:
             low = x
         den = 1.0 + k * slope
-        nxt = x - g / den if den > 0.1 else low - 1.0
-        # Bisection where Newton leaves the bracket or stalls (it can shuttle between the
-        # flat ends of the force curve across its steep middle).
+        # Bisection where g is not rising (past the peak at low speed), where Newton leaves
+        # the bracket, or where it stalls (it can shuttle between the flat ends of the force
+        # curve across its steep middle).
+        nxt = x - g / den if den > 0.1 else high
         if not low < nxt < high or abs(g) > 0.5 * last:
             nxt = 0.5 * (low + high)
         last = abs(g)

@@ -36,6 +36,7 @@ from __future__ import annotations
 import glob
 import hashlib
 import os
+import sys
 from pathlib import Path
 
 import numba
@@ -82,7 +83,7 @@ def _defer_blas_probe() -> None:
     except ImportError:
         return
     probe = getattr(linalg, "ensure_blas", None)
-    if probe is None or "numba.np.arraymath" in __import__("sys").modules:
+    if probe is None or "numba.np.arraymath" in sys.modules:
         return
 
     def ensure_blas():
@@ -148,7 +149,6 @@ def announce_compilation(key: str, what: str) -> bool:
     """
     if (cache_dir() / f"{key}.compiled").exists():
         return False
-    import sys
     print(f"mjslip: compiling {what} for this install, once ({COMPILE_ESTIMATE}); later "
           f"runs load it from {cache_dir()}", file=sys.stderr, flush=True)
     return True
