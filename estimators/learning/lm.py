@@ -9,8 +9,11 @@ same bits on every x86 machine and with any number of threads
 (``mjslip.reproducible``): ``J^T J`` and ``J^T r`` are OpenBLAS products (its kernels
 pinned), the MSE a sum in index order (compiled, one accumulator), and the damped system is solved
 by the Cholesky factorisation below, written out in a fixed order. At this project's sizes
-(P ~ 100, N ~ 1e5) an epoch is the ``J^T J`` product (about 20 ms, syrk) plus the model's
-own passes; the caller chooses the BLAS thread count.
+(P ~ 100, N ~ 1e5) an epoch is the ``J^T J`` product (14-20 ms, syrk) plus the model's
+own passes; the caller chooses the BLAS thread count. ``minimise`` is the iteration on an
+objective that gives its MSE and normal equations itself (the network's, ``train``: a
+refused trial step then costs one forward pass); ``levenberg_marquardt`` runs it on a
+residual function and its Jacobian.
 
 One epoch (as ``trainlm``): compute ``J``, ``J^T J`` and ``J^T r`` once at
 the current point, then try steps ``dp = -(J^T J + mu I)^-1 J^T r``
@@ -197,6 +200,12 @@ def _damped_step(jtj: np.ndarray, jtr: np.ndarray, mu: float) -> np.ndarray | No
     return dp if bool(np.isfinite(dp).all()) else None
 
 
+#: mse(p): the mean squared residual at p (a float).
+MseFn = Callable[[np.ndarray], float]
+#: normal(p): (J^T J (P, P), J^T r (P,)) at p.
+NormalFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
 def levenberg_marquardt(
     residual_fn: ResidualFn,
     jacobian_fn: JacobianFn,
@@ -204,7 +213,7 @@ def levenberg_marquardt(
     options: LMOptions = LMOptions(),
     val_residual_fn: ResidualFn | None = None,
 ) -> LMResult:
-    """Minimise mean(residual_fn(p)**2) from ``params0``.
+    """Minimise mean(residual_fn(p)**2) from ``params0`` (``minimise`` on residuals).
 
     Args:
         residual_fn: Training residuals r(p), shape (N,), float64.
@@ -219,13 +228,54 @@ def levenberg_marquardt(
     Returns:
         The result with parameters, stop reason and per-epoch history.
     """
+    last = {}  # the residuals of the last point asked for: the accepted one, when J is
+
+    def mse(p: np.ndarray) -> float:
+        last["p"], last["r"] = p, residual_fn(p)
+        return _mse(last["r"])
+
+    def normal(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r = last["r"] if last.get("p") is p else residual_fn(p)
+        jac = jacobian_fn(p)
+        return jac.T @ jac, jac.T @ r
+
+    p0 = np.array(params0, dtype=np.float64)
+    n_residuals = int(np.size(residual_fn(p0)))
+    val_mse = (lambda q: _mse(val_residual_fn(q))) if val_residual_fn is not None else None
+    return minimise(mse, normal, p0, n_residuals, options, val_mse)
+
+
+def minimise(
+    mse_fn: MseFn,
+    normal_fn: NormalFn,
+    params0,
+    n_residuals: int,
+    options: LMOptions = LMOptions(),
+    val_mse_fn: MseFn | None = None,
+) -> LMResult:
+    """The LM iteration (module doc) on an objective that gives its own normal equations.
+
+    Args:
+        mse_fn: Training MSE at p. Every trial step is one call; the accepted point is
+            always the last point it was called at before ``normal_fn`` is.
+        normal_fn: (J^T J, J^T r) at p, sums over the samples; called once per epoch, at
+            the current (accepted) point, and used before the next call, so it may return
+            reused buffers.
+        params0: Initial parameters, shape (P,); not modified.
+        n_residuals: N, for the gradient norm ``2 ||J^T r|| / N``.
+        options: Damping schedule and stopping rules.
+        val_mse_fn: Validation MSE for early stopping; None trains to the other stopping
+            rules only.
+
+    Returns:
+        The result with parameters, stop reason and per-epoch history.
+    """
     opt = options
     p = np.array(params0, dtype=np.float64)
-    r = residual_fn(p)
-    train_mse = _mse(r)
+    train_mse = float(mse_fn(p))
 
     def val_mse_at(q: np.ndarray) -> float:
-        return _mse(val_residual_fn(q)) if val_residual_fn is not None else float("nan")
+        return float(val_mse_fn(q)) if val_mse_fn is not None else float("nan")
 
     val_mse = val_mse_at(p)
     hist = LMHistory([train_mse], [val_mse], [opt.mu_init], [float("nan")])
@@ -243,13 +293,11 @@ def levenberg_marquardt(
         if train_mse <= opt.goal_mse:
             stop = "goal"
             break
-        if val_residual_fn is not None and n_fail >= opt.max_fail:
+        if val_mse_fn is not None and n_fail >= opt.max_fail:
             stop = "validation"
             break
-        jac = jacobian_fn(p)
-        jtj = jac.T @ jac
-        jtr = jac.T @ r
-        grad_norm = 2.0 * math.sqrt(sum_of_squares(jtr)) / r.size
+        jtj, jtr = normal_fn(p)
+        grad_norm = 2.0 * math.sqrt(sum_of_squares(jtr)) / n_residuals
         if grad_norm < opt.min_grad:
             stop = "min_grad"
             break
@@ -258,12 +306,11 @@ def levenberg_marquardt(
         while mu <= opt.mu_max:
             dp = _damped_step(jtj, jtr, mu)
             if dp is not None:
-                p_try = p + dp  # a new tensor: p itself is never changed in place
-                r_try = residual_fn(p_try)
-                mse_try = _mse(r_try)
+                p_try = p + dp  # a new array: p itself is never changed in place
+                mse_try = float(mse_fn(p_try))
                 # NaN (overflow) compares False: rejected like any worse step.
                 if mse_try < train_mse:
-                    p, r, train_mse = p_try, r_try, mse_try
+                    p, train_mse = p_try, mse_try
                     accepted = True
                     break
             mu *= opt.mu_inc
@@ -278,7 +325,7 @@ def levenberg_marquardt(
         hist.train_mse.append(train_mse)
         hist.val_mse.append(val_mse)
         hist.grad_norm.append(grad_norm)
-        if val_residual_fn is None:
+        if val_mse_fn is None:
             best = (p, epoch, train_mse, val_mse)
         elif val_mse < best[3]:
             best = (p, epoch, train_mse, val_mse)

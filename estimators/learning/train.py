@@ -3,10 +3,11 @@
 Training runs in numpy float64 on arithmetic that gives the same bits on every x86
 machine and thread count (``lm.py``, ``mjslip.reproducible``), on one BLAS thread by
 default (``DEFAULT_TRAIN_THREADS`` says why). It works in a samples-last layout (inputs (n_in + 1, N) with a
-row of ones for the biases, hidden (H + 1, N) likewise) so every broadcast
-runs over contiguous memory; the Jacobian is written by hand into one
-reused (P, m N) buffer and handed to the optimiser as its transpose (no
-copy). Residuals are ``prediction - target`` in normalised units,
+row of ones for the biases, hidden (H + 1, N) likewise) so every compiled loop
+runs over contiguous samples (``passes``); the Jacobian's rows and the residuals
+are written by hand into one reused (P + 1, m N) buffer whose product with itself
+gives J^T J and J^T r at once (``LeastSquaresProblem.normal_equations``), and a
+trial step costs one forward pass. Residuals are ``prediction - target`` in normalised units,
 output-major: all samples of output 0, then output 1, ... (shape (m N,)).
 
 Seeds: the split of ``fit(seed=s)`` comes from ``default_rng([s, 0])``,
@@ -22,7 +23,7 @@ import time
 
 import numpy as np
 
-from mjslip.estimators.learning import lm
+from mjslip.estimators.learning import lm, passes
 from mjslip.estimators.learning.network import (MLP, SPLIT_RATIOS, MinMax, Score, Split,
                                                 augmented, init_params, n_params, score,
                                                 split_indices, unpack)
@@ -56,38 +57,19 @@ def _with_ones_row(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def _forward_into(params: np.ndarray, x_aug: np.ndarray, t_out: np.ndarray,
-                  h_aug: np.ndarray, y_out: np.ndarray) -> None:
-    """Forward pass in the samples-last layout, into the caller's buffers.
-
-    Args:
-        params: Flat parameters, shape (P,).
-        x_aug: Normalised inputs with a last row of ones, shape (n_in + 1, N).
-        t_out: Receives t = tanh(z / 2), shape (H, N), z the hidden
-            pre-activations; the Jacobian takes the logistic's derivative
-            from it: h (1 - h) = (1 - t^2) / 4.
-        h_aug: Its first H rows receive the hidden activations
-            h = 0.5 t + 0.5; its last row must hold ones. Shape (H + 1, N).
-        y_out: Receives the normalised outputs, shape (m, N).
-    """
-    n_hidden, n_outputs = t_out.shape[0], y_out.shape[0]
-    a1, a2 = augmented(params, x_aug.shape[0] - 1, n_hidden, n_outputs)
-    np.matmul(0.5 * a1, x_aug, out=t_out)  # z / 2 (times 0.5: exact)
-    np.tanh(t_out, out=t_out)
-    np.multiply(t_out, 0.5, out=h_aug[:n_hidden])
-    h_aug[:n_hidden] += 0.5
-    np.matmul(a2, h_aug, out=y_out)
-
-
 class LeastSquaresProblem:
-    """Residuals and hand-written Jacobian of the network on one data set.
+    """Residuals, squared error and normal equations of the network on one data set.
 
-    Works on numpy float64 arrays (the interface of ``lm.levenberg_marquardt``).
-    Holds the data (normalised, samples last), the buffers of one forward
-    pass and one Jacobian buffer (P x m N float64: 40 MB for 71 parameters
-    and 70 000 samples), so an LM epoch allocates no large arrays. The
-    forward pass is cached by parameter value: LM asks for the Jacobian at
-    the point whose residuals it has just accepted, so that pass is reused.
+    Holds the data (normalised, samples last), the buffers of one forward pass and, on
+    first use, one (P + 1) x m N buffer of the Jacobian's rows with the residuals beside
+    them (40 MB for 71 parameters and 70 000 samples), so an LM epoch allocates no large
+    arrays. The passes are compiled (``passes``). The forward pass is kept with the
+    parameters it was made at: LM asks for the normal equations at the point whose error
+    it has just accepted, so that pass is reused, and a refused trial step costs one
+    forward pass and nothing else.
+
+    ``mse`` and ``normal_equations`` are the interface of ``lm.minimise``; ``residuals``
+    and ``jacobian`` (of ``lm.levenberg_marquardt``) give the same numbers as arrays.
     """
 
     def __init__(self, xn: np.ndarray, yn: np.ndarray, n_hidden: int):
@@ -96,34 +78,65 @@ class LeastSquaresProblem:
         self.yn_t = np.ascontiguousarray(np.asarray(yn, dtype=np.float64).T)  # (m, N)
         self.n_hidden = n_hidden
         self.n_outputs, n = self.yn_t.shape
-        self._t = np.empty((n_hidden, n))
-        self._h_aug = np.ones((n_hidden + 1, n))
-        self._y = np.empty((self.n_outputs, n))
+        self._h_aug: np.ndarray | None = None  # the pass's buffers, on first use
+        self._y: np.ndarray | None = None
         self._forward_at: np.ndarray | None = None  # params of the buffers' pass
-        self._g: np.ndarray | None = None  # Jacobian work buffers, on first use
-        self._jac_t: np.ndarray | None = None
+        self._sse = float("nan")
+        self._rows: np.ndarray | None = None  # [J | r]^T, on first use
+        self._h_block: np.ndarray | None = None  # ``mse_only``'s work space
 
     @property
     def n_samples(self) -> int:
         return self.x_aug.shape[1]
 
     @property
+    def n_residuals(self) -> int:
+        return self.n_outputs * self.n_samples
+
+    @property
     def n_params(self) -> int:
         return n_params(self.x_aug.shape[0] - 1, self.n_hidden, self.n_outputs)
+
+    def _weights(self, params: np.ndarray):
+        a1, a2 = augmented(np.asarray(params, dtype=np.float64), self.x_aug.shape[0] - 1,
+                           self.n_hidden, self.n_outputs)
+        return np.ascontiguousarray(a1), np.ascontiguousarray(a2)
 
     def _forward(self, params: np.ndarray) -> None:
         if self._forward_at is not None and np.array_equal(params, self._forward_at):
             return
-        _forward_into(params, self.x_aug, self._t, self._h_aug, self._y)
-        self._forward_at = params.copy()
+        if self._h_aug is None:
+            self._h_aug = np.ones((self.n_hidden + 1, self.n_samples))
+            self._y = np.empty((self.n_outputs, self.n_samples))
+        self._sse = passes.forward_sse(*self._weights(params), self.x_aug, self.yn_t,
+                                       self._h_aug, self._y)
+        self._forward_at = np.array(params, dtype=np.float64)
+
+    def mse(self, params: np.ndarray) -> float:
+        """Mean squared residual at params (the sum in index order); keeps the pass."""
+        self._forward(params)
+        return self._sse / self.n_residuals
+
+    def mse_only(self, params: np.ndarray) -> float:
+        """``mse`` without keeping the pass (a validation set's error: no large buffers)."""
+        if self._h_block is None:
+            self._h_block = np.ones((self.n_hidden + 1, passes.BLOCK))
+        return passes.sse_only(*self._weights(params), self.x_aug, self.yn_t,
+                               self._h_block) / self.n_residuals
 
     def residuals(self, params: np.ndarray) -> np.ndarray:
-        """prediction - target, normalised units, output-major, shape (m N,).
-
-        A new tensor each call (LM keeps the accepted one across trial steps).
-        """
+        """prediction - target, normalised units, output-major, shape (m N,) (a new array)."""
         self._forward(params)
         return (self._y - self.yn_t).reshape(-1)
+
+    def _jacobian_rows(self, params: np.ndarray) -> np.ndarray:
+        self._forward(params)
+        if self._rows is None:
+            # Zeroed once: the cross-output [W2 | b2] blocks stay 0 for good.
+            self._rows = np.zeros((self.n_params + 1, self.n_residuals))
+        passes.jacobian_rows(self._weights(params)[1], self.x_aug, self._h_aug, self._y,
+                             self.yn_t, self._rows)
+        return self._rows
 
     def jacobian(self, params: np.ndarray) -> np.ndarray:
         """d residuals / d params, shape (m N, P) (a transposed view of a reused buffer).
@@ -132,28 +145,15 @@ class LeastSquaresProblem:
         logistic's slope s_j = h_j (1 - h_j):
         d/dA1[j, i] = W2[k, j] s_j x~_i,   d/dA2[k', j] = [k' = k] h~_j.
         """
-        n_in1, n_h, m, n = self.x_aug.shape[0], self.n_hidden, self.n_outputs, self.n_samples
-        if self._jac_t is None:
-            # Zeroed once: the cross-output [W2 | b2] blocks stay 0 for good.
-            self._jac_t = np.zeros((self.n_params, m * n))
-            self._g = np.empty((n_h, n))
-        self._forward(params)
-        jt, g, t = self._jac_t, self._g, self._t
-        per_output = jt.reshape(self.n_params, m, n)  # a view: column k N + s is [:, k, s]
-        _, a2 = augmented(params, n_in1 - 1, n_h, m)
-        n_a1 = n_h * n_in1
-        for k in range(m):
-            # g = d y_k / d z = W2[k] (1 - t^2) / 4, shape (H, N).
-            c = (0.25 * a2[k, :n_h])[:, None]
-            np.multiply(t, t, out=g)
-            g *= -c
-            g += c
-            # A1 rows (j, i) = g_j x~_i: one broadcast into the (H, n_in + 1, N) view.
-            np.multiply(g[:, None, :], self.x_aug[None, :, :],
-                        out=per_output[:n_a1, k, :].reshape(n_h, n_in1, n))
-            row = n_a1 + k * (n_h + 1)
-            per_output[row:row + n_h + 1, k, :] = self._h_aug
-        return jt.T
+        return self._jacobian_rows(params)[:-1].T
+
+    def normal_equations(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(J^T J (P, P), J^T r (P,)) at params: one OpenBLAS product of [J | r] with
+        itself (syrk; its kernels pinned: ``mjslip.reproducible``)."""
+        rows = self._jacobian_rows(params)
+        gram = rows @ rows.T
+        n = self.n_params
+        return gram[:n, :n], gram[:n, n].copy()
 
 
 def _as_2d(y: np.ndarray) -> np.ndarray:
@@ -199,11 +199,12 @@ def train(
         val_problem = LeastSquaresProblem(
             x_norm.forward(np.asarray(x_val, dtype=np.float64)), y_norm.forward(_as_2d(y_val)), n_hidden
         )
-        val_fn = val_problem.residuals
+        val_fn = val_problem.mse_only
     rng = init_rng if isinstance(init_rng, np.random.Generator) else np.random.default_rng(init_rng)
     p0 = init_params(x_train.shape[1], n_hidden, y_train.shape[1], rng)
     with blas_threads(n_threads):
-        result = lm.levenberg_marquardt(problem.residuals, problem.jacobian, p0, options, val_fn)
+        result = lm.minimise(problem.mse, problem.normal_equations, p0, problem.n_residuals,
+                             options, val_fn)
     params = result.params
     w1, b1, w2, b2 = (a.copy() for a in unpack(params, x_train.shape[1], n_hidden, y_train.shape[1]))
     return MLP(w1, b1, w2, b2, x_norm, y_norm), result
