@@ -36,7 +36,7 @@ class Default(Estimator):
         super().__init__(context)
         self._parts = [_trained_or(SIDESLIP, SIDESLIP_UNTRAINED, context),
                        _trained_or(SLIP, SLIP_UNTRAINED, context)]
-        self._cols = [np.array([self.inputs.index(c) for c in part.inputs])
+        self._cols = [_as_slice(np.array([self.inputs.index(c) for c in part.inputs]))
                       for part in self._parts]
         self._out = np.zeros(len(self.outputs))
 
@@ -61,3 +61,10 @@ def _trained_or(trained: str, untrained: str, context: EstimatorContext) -> Esti
         return make(trained, context)
     except UserError:  # no model trained for this car
         return make(untrained, context)
+
+
+def _as_slice(cols: np.ndarray):
+    """A run of consecutive columns as a slice (a view per tick instead of a copy)."""
+    if len(cols) and np.array_equal(cols, np.arange(cols[0], cols[0] + len(cols))):
+        return slice(int(cols[0]), int(cols[0]) + len(cols))
+    return cols

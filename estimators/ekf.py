@@ -46,6 +46,8 @@ filter assumes mu = 1.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from mjslip.constants import WHEELS
@@ -156,7 +158,7 @@ class SingleTrackEKF(Estimator):
                    omega_f, omega_r, self.combined_slip, self._car, self._tyre, self._q,
                    self._rm, self._dt, self.DIFF_STEP[0], self.DIFF_STEP[1], *self._net,
                    self._has_mu)
-        self._out[0] = np.arctan2(self._x[0], vx)
+        self._out[0] = math.atan2(self._x[0], vx)  # numpy's scalar arctan2 is this libm call
         return self._out
 
 

@@ -44,6 +44,8 @@ import numpy as np
 from mjslip.constants import WHEELS
 from mjslip.estimators import Estimator, EstimatorContext, inputs_of, register
 from mjslip.estimators.learning.network import MLP
+from mjslip.estimators.learning.sample import clip, folded_tanh_net
+from mjslip.vehicle.native import njit
 
 WHEEL_SPEEDS = tuple(f"wheel_speed_{w}_radps" for w in WHEELS)
 TORQUES = tuple(f"torque_cmd_{w}_nm" for w in WHEELS)
@@ -79,6 +81,9 @@ class NarxSlip(Estimator):
         self.record: dict = {}
         self.networks = None
         self._out = np.zeros(4)
+        # The compiled step's wheel geometry and output: [offsets (4), radius, out (4)].
+        self._wheel = np.concatenate([self._offset, [self._radius], self._out])
+        self._out = self._wheel[5:]
         if networks is not None:
             self._use(networks)
         self.reset()
@@ -86,13 +91,14 @@ class NarxSlip(Estimator):
     def _use(self, networks: list[MLP]) -> None:
         self.networks = networks
         folded = [n.folded() for n in networks]
-        self._a1 = np.stack([f[0] for f in folded])  # (4, H, n_in + 1)
-        self._a2 = np.stack([f[1][0] for f in folded])  # (4, H + 1)
+        self._a1 = np.ascontiguousarray(np.stack([f[0] for f in folded]))  # (4, H, n_in + 1)
+        self._a2 = np.ascontiguousarray(np.stack([f[1][0] for f in folded]))  # (4, H + 1)
         self._y_lo = np.array([n.y_norm.lo[0] for n in networks])
         self._y_hi = np.array([n.y_norm.hi[0] for n in networks])
 
     def reset(self) -> None:
-        self._u_prev = None  # (4, 5): last tick's inputs per wheel
+        self._u_prev = np.zeros((4, 5))  # last tick's inputs per wheel (once started)
+        self._started = False
         self._y = np.zeros((4, self.output_delays))  # kappa(k-1), kappa(k-2) per wheel
 
     def wheel_inputs(self, x: np.ndarray) -> np.ndarray:
@@ -109,21 +115,14 @@ class NarxSlip(Estimator):
     def step(self, x: np.ndarray) -> np.ndarray:
         if self.networks is None:
             raise RuntimeError(f"estimator {self.name!r} is not trained (fit it, or load a model)")
-        u = self.wheel_inputs(x)
+        x = np.asarray(x, dtype=np.float64)
         if x[4] < self.MIN_SPEED_MPS:
             self.reset()
             self._out[:] = 0.0
             return self._out
-        u_prev = u if self._u_prev is None else self._u_prev
-        features = np.concatenate([u, u_prev, self._y], axis=1)  # (4, n_in)
-        hidden = np.tanh(np.einsum("whi,wi->wh", self._a1[:, :, :-1], features)
-                         + self._a1[:, :, -1])
-        y = np.einsum("wh,wh->w", self._a2[:, :-1], hidden) + self._a2[:, -1]
-        self._u_prev = u
-        if self.output_delays:
-            self._y[:, 1:] = self._y[:, :-1]
-            self._y[:, 0] = np.clip(y, self._y_lo, self._y_hi)
-        self._out[:] = y
+        _step(x, self._u_prev, self._started, self._y, self._a1, self._a2, self._y_lo,
+              self._y_hi, self._wheel)
+        self._started = True
         return self._out
 
     def fit(self, episodes, seed: int = 0, restarts: int = 1, stride: int = 2) -> dict:
@@ -181,3 +180,31 @@ class NarxSlip(Estimator):
             networks.append(net)
         return cls(context, hidden=networks[0].n_hidden, networks=networks, inputs=inputs,
                    output_delays=output_delays)
+
+
+@njit
+def _step(x, u_prev, started, y_fed, a1, a2, y_lo, y_hi, wheel):
+    """One tick of the four networks (``NarxSlip.wheel_inputs`` and the forward pass,
+    written out): wheel = [offsets (4), radius, out (4)]; u_prev and y_fed advance in place."""
+    vx, r = x[4], x[5]
+    radius = wheel[4]
+    n_fed = y_fed.shape[1]
+    feats = np.empty(10 + n_fed)
+    for w in range(4):
+        v_wheel = vx + r * wheel[w]
+        ground = abs(v_wheel)
+        ground = ground if ground != ground else max(ground, 0.5)  # np.maximum keeps NaN
+        kinematic = clip((x[w] * radius - v_wheel) / ground, -1.0, 2.0)
+        feats[0], feats[1], feats[2], feats[3], feats[4] = x[w], vx, r, x[6 + w], kinematic
+        for i in range(5):
+            feats[5 + i] = u_prev[w, i] if started else feats[i]
+        for i in range(n_fed):
+            feats[10 + i] = y_fed[w, i]
+        y = folded_tanh_net(a1[w], a2[w], feats)
+        for i in range(5):
+            u_prev[w, i] = feats[i]
+        if n_fed:
+            for i in range(n_fed - 1, 0, -1):
+                y_fed[w, i] = y_fed[w, i - 1]
+            y_fed[w, 0] = clip(y, y_lo[w], y_hi[w])
+        wheel[5 + w] = y
