@@ -49,8 +49,6 @@ import numpy as np
 from mjslip.errors import UserError
 from mjslip.estimators.learning import model_dir
 from mjslip.estimators.learning.network import split_indices
-from mjslip.estimators.learning.sample import clip as _clip
-from mjslip.vehicle.native import njit
 
 G_MIN = 1e-3
 """Smallest |g| in normalised units (output range per input range)."""
@@ -332,10 +330,10 @@ class NarmaL2:
         (B, n_y) and u_hist (B, n_u), exactly n_y and n_u samples, newest last; w (B, n_w).
         The normalisation and the histories' order are folded into the first layer
         (``_fold``), and the pass is one compiled call (``_f_g_rows``: the per-tick path)."""
-        w1, vec = self._folded_arrays()
+        w1, vec = self._folded or self._folded_arrays()
         y_hist, u_hist, w = self._batch_inputs(y_hist, u_hist, w)
         f, g = np.empty(len(y_hist)), np.empty(len(y_hist))
-        _f_g_rows(y_hist, u_hist, w, w1, vec, f, g)
+        _compiled().f_g_rows(y_hist, u_hist, w, w1, vec, f, g)
         return f, g
 
     def control_batch(self, y_hist: np.ndarray, u_hist: np.ndarray, w: np.ndarray | None,
@@ -343,9 +341,11 @@ class NarmaL2:
         """``control`` for B loops at once (shapes as ``f_g_batch``; r scalar or (B,))."""
         w1, vec = self._folded or self._folded_arrays()
         y_hist, u_hist, w = self._batch_inputs(y_hist, u_hist, w)
+        passes = _compiled()
         if type(r) is float or np.ndim(r) == 0:
-            return _control_rows(y_hist, u_hist, w, float(r), w1, vec)
-        return _control_rows_to(y_hist, u_hist, w, np.asarray(r, dtype=np.float64), w1, vec)
+            return passes.control_rows(y_hist, u_hist, w, float(r), w1, vec)
+        return passes.control_rows_to(y_hist, u_hist, w, np.asarray(r, dtype=np.float64), w1,
+                                      vec)
 
     def _batch_inputs(self, y_hist, u_hist, w):
         """The histories as float64 2-D arrays (B, n): the loops' own buffers pass as they
@@ -365,8 +365,8 @@ class NarmaL2:
         f_plant = (ylo + scale) + (f - g (1 + u_off)) scale and g_plant = g scale u_gain.
 
         Kept as two arrays for the compiled pass: w1 (n_inputs, 2 hidden), the f network's
-        columns first, and ``vec`` = [b1 (2 hidden), wf2, wg2 (hidden each), bf2, bg2,
-        f_off, f_scale, g_scale, g_in_f, sign, ylo, yhi, ulo, uhi] (``_VEC``)."""
+        columns first, and ``vec`` = [b1 (2 hidden), wf2, wg2 (hidden each), G_MIN, bf2, bg2,
+        f_off, f_scale, g_scale, g_in_f, sign, ylo, yhi, ulo, uhi] (``narma_pass``)."""
         self._trained()
         w = self._unpack(self.params, np)
         (ylo, yhi), (ulo, uhi) = self.y_limits, self.u_limits
@@ -385,7 +385,7 @@ class NarmaL2:
         raw[:, perm] = stacked * np.array(a)
         bias = np.concatenate([w["bf1"], w["bg1"]]) + stacked @ np.array(c)
         scale, u_off, u_gain = (yhi - ylo) / 2.0, 2.0 * ulo / (uhi - ulo), 2.0 / (uhi - ulo)
-        tail = [float(w["bf2"]), float(w["bg2"]), ylo + scale, scale, u_gain * scale,
+        tail = [G_MIN, float(w["bf2"]), float(w["bg2"]), ylo + scale, scale, u_gain * scale,
                 1.0 + u_off, self.sign, ylo, yhi, ulo, uhi]
         vec = np.concatenate([bias, w["wf2"], w["wg2"], tail]).astype(np.float64)
         self._folded = (np.ascontiguousarray(raw.T), vec)
@@ -439,7 +439,6 @@ class NarmaL2:
         return ctl
 
 
-# --- the compiled per-tick pass -------------------------------------------------------------
 _NO_COLUMNS = np.zeros((0, 0))
 """The histories of a model without u or w columns (the compiled pass reads none of it)."""
 
@@ -450,67 +449,8 @@ def _rows(a, n: int) -> np.ndarray:
     return np.asarray(a, dtype=np.float64).reshape(-1, n)
 
 
-# vec's tail after [b1 (2h), wf2 (h), wg2 (h)]: the indices from its end (``NarmaL2._fold``).
-_BF2, _BG2, _F_OFF, _F_SCALE, _G_SCALE, _G_IN_F, _SIGN, _YLO, _YHI, _ULO, _UHI = range(-11, 0)
-
-
-@njit
-def _f_g_row(y_hist, u_hist, w, b, w1, vec):
-    """f and g in plant units of loop b: the folded network (``NarmaL2._fold``) with every
-    sum in index order; softplus(x) = max(x, 0) + log1p(exp(-|x|)), numpy's logaddexp(x, 0)."""
-    n_in, h2 = w1.shape
-    h = h2 // 2
-    n_y, n_u = y_hist.shape[1], u_hist.shape[1]
-    ylo, yhi = vec[len(vec) + _YLO], vec[len(vec) + _YHI]
-    f_out, g_raw = 0.0, 0.0
-    for j in range(h2):
-        z = 0.0
-        for i in range(n_y):
-            z += _clip(y_hist[b, i], ylo, yhi) * w1[i, j]
-        for i in range(n_u):
-            z += u_hist[b, i] * w1[n_y + i, j]
-        for i in range(n_in - n_y - n_u):
-            z += w[b, i] * w1[n_y + n_u + i, j]
-        t = math.tanh(z + vec[j])
-        if j < h:
-            f_out += t * vec[h2 + j]
-        else:
-            g_raw += t * vec[h2 + j]
-    n = len(vec)
-    g_raw += vec[n + _BG2]
-    softplus = max(g_raw, 0.0) + math.log1p(math.exp(-abs(g_raw)))
-    g = vec[n + _SIGN] * (G_MIN + softplus)
-    f = vec[n + _F_OFF] + ((f_out + vec[n + _BF2]) - g * vec[n + _G_IN_F]) * vec[n + _F_SCALE]
-    return f, g * vec[n + _G_SCALE]
-
-
-@njit
-def _f_g_rows(y_hist, u_hist, w, w1, vec, f_out, g_out):
-    for b in range(y_hist.shape[0]):
-        f_out[b], g_out[b] = _f_g_row(y_hist, u_hist, w, b, w1, vec)
-
-
-@njit
-def _law(f, g, r, vec):
-    n = len(vec)
-    return _clip((r - f) / g, vec[n + _ULO], vec[n + _UHI])
-
-
-@njit
-def _control_rows(y_hist, u_hist, w, r, w1, vec):
-    """The law u = (r - f) / g saturated to u_limits, per loop, for one reference r."""
-    out = np.empty(y_hist.shape[0])
-    for b in range(y_hist.shape[0]):
-        f, g = _f_g_row(y_hist, u_hist, w, b, w1, vec)
-        out[b] = _law(f, g, r, vec)
-    return out
-
-
-@njit
-def _control_rows_to(y_hist, u_hist, w, r, w1, vec):
-    """``_control_rows`` with one reference per loop, r (B,)."""
-    out = np.empty(y_hist.shape[0])
-    for b in range(y_hist.shape[0]):
-        f, g = _f_g_row(y_hist, u_hist, w, b, w1, vec)
-        out[b] = _law(f, g, r[b], vec)
-    return out
+def _compiled():
+    """The compiled law (``estimators.learning.narma_pass``), imported on first use: a
+    command that only checks its arguments loads no numba."""
+    from mjslip.estimators.learning import narma_pass
+    return narma_pass
