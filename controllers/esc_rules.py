@@ -31,6 +31,8 @@ checked on FMVSS 126 (``mjslip fmvss126 --controller esc-rules``) and ISO 3888-2
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from mjslip.constants import GRAVITY_MPS2
@@ -50,6 +52,80 @@ MIN_SPEED_MPS = 15.0 / 3.6
 BETA_FILTER_S = 0.05
 
 
+class GateReading(NamedTuple):
+    """One tick of ``StabilityGate``: all yaw rates in rad/s."""
+
+    intervening: bool
+    """Past a threshold now, or since then not yet calm for ``EXIT_S``."""
+    turn: float
+    """The sign of the turn (+1 left), from the yaw rate (the reference's when nearly none)."""
+    r_ref: float
+    """The yaw-rate reference (single-track model, lag, friction bound)."""
+    deadband: float
+    understeer_deadband: float
+    oversteer: float
+    """How far past the oversteer thresholds, the yaw error's or the phase plane's (>= 0)."""
+    understeer: float
+    """How far past the understeer deadband (>= 0)."""
+    phase: float
+    """How far the sideslip phase plane is past ``PHASE_GATE_RADPS`` (>= 0)."""
+
+
+class StabilityGate:
+    """The reference, deadbands, sideslip phase plane, exit timing and minimum speed of the
+    module doc, per tick: what ``esc-rules`` and ``narma_yaw.YawMomentLaw`` share (they
+    differ in the brake torque they ask for once past a threshold)."""
+
+    def __init__(self, params, dt_s: float):
+        self.dt = dt_s
+        self.reference = car_loops.YawReference(params)
+        self.ref_gain = float(-np.expm1(-dt_s / REFERENCE_TIME_S))
+        self.beta_gain = float(-np.expm1(-dt_s / BETA_FILTER_S))
+        self.reset()
+
+    def reset(self) -> None:
+        self.r_ref = 0.0
+        self.beta = None
+        self.beta_rate = 0.0
+        self.quiet_s = 0.0
+        self.intervening = False
+
+    def __call__(self, steer_rad: float, readings, estimates) -> GateReading | None:
+        """This tick's thresholds for a measured (or the driver's) steer; None below the
+        minimum speed, where nothing may intervene."""
+        vx = readings["sensor_vx_mps"]
+        self._track_beta(estimates.get("beta_hat_rad", 0.0))
+        r = readings["imu_yaw_rate_radps"]
+        r_ss = self.reference(steer_rad, vx, readings["sensor_mu"])
+        self.r_ref += self.ref_gain * (r_ss - self.r_ref)
+        if vx <= MIN_SPEED_MPS:
+            self.intervening = False
+            return None
+        turn = np.sign(r) if abs(r) > 1e-3 else np.sign(self.r_ref)
+        over = (r - self.r_ref) * turn
+        deadband = max(DEADBAND_RADPS, DEADBAND_SHARE * abs(self.r_ref))
+        understeer_deadband = max(UNDERSTEER_DEADBAND_RADPS, DEADBAND_SHARE * abs(self.r_ref))
+        phase = -turn * (self.beta_rate + PHASE_SLOPE * self.beta)
+        oversteer = max(over - deadband, phase - PHASE_GATE_RADPS, 0.0)
+        understeer = max(-over - understeer_deadband, 0.0)
+        calm = (abs(over) < deadband / 2 and phase < PHASE_GATE_RADPS / 2)
+        self.quiet_s = self.quiet_s + self.dt if calm else 0.0
+        if oversteer > 0 or understeer > 0:
+            self.intervening = True
+        elif self.intervening and self.quiet_s > EXIT_S:
+            self.intervening = False
+        return GateReading(self.intervening, float(turn), self.r_ref, deadband,
+                           understeer_deadband, float(oversteer), float(understeer),
+                           max(phase - PHASE_GATE_RADPS, 0.0))
+
+    def _track_beta(self, beta: float) -> None:
+        if self.beta is None:
+            self.beta = beta
+        before = self.beta
+        self.beta = before + self.beta_gain * (beta - before)
+        self.beta_rate += self.beta_gain * ((self.beta - before) / self.dt - self.beta_rate)
+
+
 @register
 class EscRules(AbsRules):
     name = "esc-rules"
@@ -60,58 +136,28 @@ class EscRules(AbsRules):
     default_estimator = "default"
 
     def __init__(self, plan, seed: int = 0, **abs_settings):
+        self.gate = StabilityGate(plan.params, plan.control_dt_s)  # before AbsRules' reset
         super().__init__(plan, seed, **abs_settings)
-        p = plan.params
-        self.reference = car_loops.YawReference(p)
-        self.ref_gain = float(-np.expm1(-self.dt / REFERENCE_TIME_S))
-        self.beta_gain = float(-np.expm1(-self.dt / BETA_FILTER_S))
-        self.half_track = np.array([p.track_m, p.track_m, p.rear_track_m, p.rear_track_m]) / 2
 
     def reset(self) -> None:
         super().reset()
-        self.r_ref = 0.0
-        self.beta = None
-        self.beta_rate = 0.0
-        self.active_s = 0.0
-        self.quiet_s = 0.0
-        self.intervening = False
+        self.gate.reset()
 
     def act(self, t_s, readings, estimates):
         steer, drive, brake = super().act(t_s, readings, estimates)
-        vx = readings["sensor_vx_mps"]
-        beta = estimates.get("beta_hat_rad", 0.0)
-        self._track_beta(beta)
-        r = readings["imu_yaw_rate_radps"]
-        mu = readings["sensor_mu"]
-        r_ss = self.reference(readings["sensor_steer_rad"], vx, mu)
-        self.r_ref += self.ref_gain * (r_ss - self.r_ref)
-        if vx <= MIN_SPEED_MPS:
-            self.intervening = False
-            return steer, drive, brake
-        turn = np.sign(r) if abs(r) > 1e-3 else np.sign(self.r_ref)
-        over = (r - self.r_ref) * turn
-        deadband = max(DEADBAND_RADPS, DEADBAND_SHARE * abs(self.r_ref))
-        phase = -turn * (self.beta_rate + PHASE_SLOPE * self.beta)
-        oversteer = max(over - deadband, phase - PHASE_GATE_RADPS, 0.0)
-        understeer = max(-over - max(UNDERSTEER_DEADBAND_RADPS, DEADBAND_SHARE
-                                     * abs(self.r_ref)), 0.0)
-        calm = (abs(over) < deadband / 2 and phase < PHASE_GATE_RADPS / 2)
-        self.quiet_s = self.quiet_s + self.dt if calm else 0.0
-        if oversteer > 0 or understeer > 0:
-            self.intervening = True
-        elif self.intervening and self.quiet_s > EXIT_S:
-            self.intervening = False
-        if not self.intervening or (oversteer == 0 and understeer == 0):
+        gate = self.gate(readings["sensor_steer_rad"], readings, estimates)
+        if gate is None or not gate.intervening or (gate.oversteer == 0 and gate.understeer == 0):
             return steer, drive, brake
         # Outer front against oversteer, inner rear against understeer (left turn: turn > 0).
-        if oversteer > 0:
-            wheel, excess = (1 if turn > 0 else 0), oversteer
+        turn = gate.turn
+        if gate.oversteer > 0:
+            wheel, excess = (1 if turn > 0 else 0), gate.oversteer
         else:
-            wheel, excess = (2 if turn > 0 else 3), understeer
+            wheel, excess = (2 if turn > 0 else 3), gate.understeer
         channel = 2 if wheel >= 2 else wheel
         if self.phase[channel] != FREE:
             return steer, drive, brake  # ABS is in control of that wheel
-        grip_nm = self.targets.peak.grip_nm(mu, readings["imu_ax_mps2"],
+        grip_nm = self.targets.peak.grip_nm(readings["sensor_mu"], readings["imu_ax_mps2"],
                                             readings["imu_ay_mps2"])[wheel]
         target = min(GAIN_NM_PER_RADPS * excess, grip_nm)
         _, wheel_nm = car_loops.brake_readings(readings)
@@ -120,10 +166,3 @@ class EscRules(AbsRules):
         state, stop = brake.state.copy(), brake.stop_nm.copy()
         state[wheel], stop[wheel] = ACTIVE_BUILD, target
         return steer, drive, car_loops.BrakeCommand(state, stop)
-
-    def _track_beta(self, beta: float) -> None:
-        if self.beta is None:
-            self.beta = beta
-        before = self.beta
-        self.beta = before + self.beta_gain * (beta - before)
-        self.beta_rate += self.beta_gain * ((self.beta - before) / self.dt - self.beta_rate)

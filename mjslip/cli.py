@@ -428,15 +428,37 @@ def cmd_estimator(args) -> int:
     return 0
 
 
+def _identify_yaw_moment(args) -> int:
+    """``controller identify narma-esc``: the yaw-moment model from random-yaw sweeps."""
+    from mjslip.lab import yaw_moment
+    validation = [x for x in (args.validate or "").split(",") if x]
+    result = yaw_moment.identify_to(args.out, args.inputs, args.vehicle or "seed000",
+                                    args.horizon, args.seed, validation)
+    if args.json:
+        _print_json(result)
+        return 0
+    print(f"yaw-moment d={args.horizon}: split validation R {result['val_r']:.5f}, "
+          f"{result['samples']} samples, best epoch {result['best_epoch']} of {result['epochs']}")
+    if validation:
+        v = result["validation"]
+        print(f"on {', '.join(validation)}: {v['d']}-step RMS error {v['rms_error_radps']:.4f} "
+              f"rad/s, R levels {v['r_levels']:.5f}, R increments {v['r_increments']:.4f} "
+              f"({v['samples']} samples)")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_controller(args) -> int:
     from mjslip.lab.slip_control import evaluate, identify
     from mjslip.runs.sweep.grid import parse_seeds
     if args.action == "identify":
         if not args.out:
             raise UserError("controller identify: --out DIR is required")
+        if args.name == "narma-esc":
+            return _identify_yaw_moment(args)
         if args.name != "narma-l2":
-            raise UserError(f"controller identify {args.name}: only narma-l2 is identified "
-                            "(pid is tuned by hand: controllers/pid.py)")
+            raise UserError(f"controller identify {args.name}: only narma-l2 and narma-esc "
+                            "are identified (pid is tuned by hand: controllers/pid.py)")
         loops = [x for x in args.loops.split(",") if x]
         unknown = sorted(set(loops) - set(identify.LOOPS))
         if unknown:
@@ -780,7 +802,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "scenarios, per mu, median and spread over seeds.")
     p.add_argument("action", choices=("identify", "eval"),
                    help="identify the NARMA-L2 loops, or score a controller")
-    p.add_argument("name", help="narma-l2 (identify), or a registered controller (eval)")
+    p.add_argument("name", help="narma-l2 or narma-esc (identify: its yaw-moment model from "
+                                "random-yaw sweeps), or a registered controller (eval)")
     p.add_argument("inputs", nargs="+", metavar="SWEEP|SCENARIO",
                    help="identify: sweep directories; eval: scenarios")
     p.add_argument("--out", help="identify: directory to write (one model directory per loop)")
@@ -794,6 +817,11 @@ def build_parser() -> argparse.ArgumentParser:
                                                       "scenario's)")
     p.add_argument("--seeds", default="0", metavar="N,...", help="eval: seeds (default 0)")
     p.add_argument("--seed", type=_seed, default=0, help="identify: split and initial weights")
+    p.add_argument("--horizon", type=int, default=1, metavar="D",
+                   help="identify narma-esc: the model's d (ticks ahead; default 1)")
+    p.add_argument("--validate", metavar="SWEEP,...",
+                   help="identify narma-esc: sweeps to score the model on (d-step RMS error, "
+                        "R on levels and increments)")
     _vehicle_arg(p)
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.set_defaults(func=cmd_controller)

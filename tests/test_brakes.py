@@ -116,6 +116,23 @@ def test_a_command_toward_a_torque_dumps_or_builds_to_it():
     np.testing.assert_array_equal(command.stop_nm[:3], [100.0, 900.0, 500.0])
 
 
+
+def test_an_active_command_holds_a_pumped_torque_that_a_plain_hold_lets_go(car):
+    """No pedal: 500 N m built by the pump stays at 500 under toward(..., active=True) at its
+    own level, and falls to the master cylinder's (none) under a plain hold."""
+    kept = []
+    for active in (True, False):
+        act = Actuators(Timing(), DT, car)
+        build = BrakeCommand(np.array([ACTIVE_BUILD, np.nan, np.nan, np.nan]),
+                             np.array([500.0, np.nan, np.nan, np.nan]))
+        for _ in range(15):
+            act.apply(np.zeros(4), build)
+        for _ in range(5):
+            act.apply(np.zeros(4), BrakeCommand.toward([500.0, np.nan, np.nan, np.nan],
+                                                       act.wheel_brake_nm, active=active))
+        kept.append(act.wheel_brake_nm[0])
+    assert kept == [pytest.approx(500.0), 0.0]
+
 @pytest.mark.parametrize("vehicle", [
     "seed000", pytest.param("bmw320i", marks=pytest.mark.slow)])  # PAC2002's compile: 6 s
 def test_peak_slip_map_is_the_tyre_laws_own_maximum(vehicle):

@@ -1,4 +1,5 @@
-"""``esc-rules``: nothing below its thresholds, and never the driver's steering."""
+"""``esc-rules`` (and ``narma-esc``, on its thresholds): nothing below its thresholds, and
+never the driver's steering."""
 
 from __future__ import annotations
 
@@ -12,20 +13,24 @@ from mjslip.sim.layout import TRUTH_COLUMNS
 
 
 @pytest.mark.slow  # two 6 s runs, one with the default estimator: 3 s
-def test_identical_to_the_driver_on_a_drive_below_its_thresholds():
-    """A gentle slalom (36 m at 60 km/h, mu 1.0: about 0.2 g): esc-rules (over abs-rules)
-    neither brakes nor steers, so every ground-truth column and command is the driver's,
-    bit for bit."""
+@pytest.mark.parametrize("name", ["esc-rules", "narma-esc"])
+def test_identical_to_the_driver_on_a_drive_below_its_thresholds(name):
+    """A gentle slalom (36 m at 60 km/h, mu 1.0: about 0.2 g, well inside the linear
+    single-track range, so the yaw rate follows the reference inside the deadbands): the
+    stability controller (esc-rules over abs-rules; narma-esc, whose thresholds are
+    esc-rules') neither brakes nor steers, so every ground-truth column and command is the
+    driver's, bit for bit, and no valve leaves rest."""
     logs = {}
-    for controller in ("driver", "esc-rules"):
+    for controller in ("driver", name):
         plan = make_plan(load("slalom-36m", speed_kmh=60.0, mu=1.0, sets=["duration_s=6"]), 0,
                          controller)
         logs[controller] = run.simulate(plan).as_dict()
-    driver, esc = logs["driver"], logs["esc-rules"]
+    driver, esc = logs["driver"], logs[name]
     assert np.max(np.abs(driver["ay_mps2"])) > 1.5  # it does steer
     for column in TRUTH_COLUMNS + ("steer_cmd_rad",):
         np.testing.assert_array_equal(esc[column], driver[column], err_msg=column)
-    assert np.all(esc["modulator_state_fl"] == 1.0)  # valves at rest throughout
+    for w in ("fl", "fr", "rl", "rr"):
+        assert np.all(esc[f"modulator_state_{w}"] == 1.0)  # valves at rest throughout
 
 
 def test_it_steers_as_the_driver_when_it_brakes_a_wheel():

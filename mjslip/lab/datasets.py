@@ -45,12 +45,15 @@ def manifest_sha256(sweep_dir: str | Path) -> str:
                         f"{exc.strerror})") from None
 
 
-def from_sweep(sweep_dir: str | Path, scenarios: list[str] | None = None) -> SweepData:
-    """The "ok" episodes of a sweep that kept control (optionally of some scenarios only)."""
+def from_sweep(sweep_dir: str | Path, scenarios: list[str] | None = None,
+               keep_lost_control: bool = False) -> SweepData:
+    """The "ok" episodes of a sweep that kept control (optionally of some scenarios only;
+    ``keep_lost_control``: those that lost it too, for a caller that cuts each episode where
+    its data stops being of use)."""
     sha = manifest_sha256(sweep_dir)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the count is returned instead
-        table = data.load(sweep_dir, drop_lost_control=True)
+        table = data.load(sweep_dir, drop_lost_control=not keep_lost_control)
     entries = data.manifest(sweep_dir)["episodes"]
     wanted = (lambda e: True) if scenarios is None else (lambda e: e["scenario"] in scenarios)
     lost = [e["id"] for e in entries if wanted(e) and e.get("status") == "ok"

@@ -113,9 +113,16 @@ class BrakeCommand(NamedTuple):
     @classmethod
     def toward(cls, target_nm, wheel_nm, active=False) -> "BrakeCommand":
         """Dump or build (``active``: active build where above the wheel's) to a target
-        torque per wheel from the wheel's present one (NaN target: no intervention)."""
+        torque per wheel from the wheel's present one (NaN target: no intervention).
+
+        ``active`` holds a wheel at its target by an active build that stops there: a plain
+        hold keeps no more than the master cylinder's (the inlet valve's check valve,
+        ``mjslip.vehicle.actuators``), so it would let an ESC's pressure go at once. A dump
+        is not active in the actuator model: it lowers a wheel above the master cylinder's
+        straight to the master cylinder's."""
         target = np.asarray(target_nm, dtype=np.float64)
         up = np.where(active, ACTIVE_BUILD, BUILD)
+        hold = np.where(active, ACTIVE_BUILD, HOLD)
         state = np.where(np.isnan(target), np.nan,
-                         np.where(target < wheel_nm, DUMP, np.where(target > wheel_nm, up, HOLD)))
+                         np.where(target < wheel_nm, DUMP, np.where(target > wheel_nm, up, hold)))
         return cls(state, target)
