@@ -1,16 +1,23 @@
-"""``narma-l2``: NARMA-L2 slip control on each wheel and yaw-rate steering, over the
-scenario's driver.
+"""``narma-l2``: NARMA-L2 slip control on each wheel, over the scenario's driver.
 
 The loops, targets and the way the law's torque meets the driver's are ``car_loops``'; the
-models are ``NarmaL2`` directories identified by ``mjslip controller identify`` from
-``random-hold`` sweeps (``mjslip.lab.slip_control.identify``), one per loop and vehicle,
-shipped in ``controllers/models/narma-l2-VEHICLE/LOOP/``. A loop with no identified model
-passes the driver's command (both shipped vehicles have all three: README).
-Per tick the law runs once for all four wheels: u(k) = (r - f(phi)) / g(phi) with
-phi = [kappa(k), kappa(k-1), T(k-1) .. T(k-n_u), vx(k)] per wheel, saturated to the
-loop's torque range; T is the torque this controller applied. The yaw loop steers the same
-way: delta(k) = (r_ref - f) / g with phi = [r(k), r(k-1), delta(k-1) .. delta(k-n_u), vx(k)],
-r the gyro's yaw rate and r_ref the driver's request (``car_loops.YawReference``).
+models are ``NarmaL2`` directories identified by ``mjslip controller identify``
+(``mjslip.lab.slip_control.identify``), one per loop and vehicle, shipped in
+``controllers/models/narma-l2-VEHICLE/LOOP/``. A loop with no identified model passes the
+driver's command.
+
+Both slip loops are ``WheelLaw``s: d = 1 on each wheel's slip velocity, the input the torque
+the wheel had over the tick (identified on that actuator: the model's record says
+``plant: motor`` or ``modulator``; another is refused), a reference part of the way to the
+peak-slip target, the model's own prediction error as integral action:
+
+- traction (``TractionLaw``, the driven wheels at the motor, through the drive's lag): it
+  only takes drive torque away;
+- braking (``BrakeLaw``, all four wheels through the modulator, while the driver brakes),
+  with a hold rule at walking pace.
+
+The steering is the driver's: the always-on yaw-rate steering loop an earlier version ran
+(it overrode the driver) is retired.
 """
 
 from __future__ import annotations
@@ -23,11 +30,16 @@ from mjslip.controllers import car_loops, register
 from mjslip.controllers.driver import Driver
 from mjslip.controllers.narma_l2 import NarmaL2
 from mjslip.errors import UserError
-from mjslip.vehicle.brakes import BRAKING_MASTER_NM
+from mjslip.vehicle.brakes import BRAKING_MASTER_NM, BrakeCommand
 
 MODELS = Path(__file__).parent / "models"
 
 SLIP_LOOPS = ("traction", "braking")
+PLANTS = {"braking": "modulator", "traction": "motor"}
+"""What each slip loop is identified on: the actuator whose applied torque is its input
+(the model's ``record["plant"]``)."""
+SLIP_SPEED_FLOOR_MPS = 0.5
+"""The slip loops' output is kappa max(vx, this): the slip velocity, floored at rest."""
 
 
 def model_dir(vehicle: str) -> Path:
@@ -50,51 +62,188 @@ def load_loops(directory: Path, params) -> dict[str, NarmaL2]:
     return loops
 
 
-class SlipLaw:
-    """One loop's NARMA-L2 law run on B wheels at once, with its histories.
+class WheelLaw:
+    """A slip loop on B wheels at once: a ``NarmaL2`` with d = 1 on the slip velocity.
 
-    The plain law: it asks the plant to reach r in d ticks whatever the distance, and where
-    the input acts weakly d ticks later (g small: the brakes' dead time) it is close to
-    bang-bang. A first-order reference filter (asking for y + (1 - exp(-d dt / tau)) (r - y)
-    instead) was tried at tau = 0.02-0.1 s and made every loop worse (the slip ran away)."""
+    Plant: each wheel's slip velocity y = kappa max(vx, 0.5) (m/s: its one-tick response to
+    the wheel's torque has a gain near dt R / I at every speed, where the slip ratio's grows
+    as 1 / vx), driven by u, the torque the wheel had over the tick per its estimated
+    R Fz_hat (``SIGN`` times it: brake torque negative, drive torque positive);
+    phi = [y(k), y(k-1), u(k-1), vx], u(k-1) what the actuator gave over the last tick.
 
-    def __init__(self, model: NarmaL2, wheels: np.ndarray):
-        self.model, self.wheels = model, wheels
-        # A learned model is not trusted below the speeds it was identified at.
-        low = model.record.get("speed_range_mps", [0.0])[0]
-        self.min_speed_mps = max(car_loops.MIN_SPEED_MPS, float(low))
-        self.y = np.zeros((len(wheels), model.n_y))
-        self.u = np.zeros((len(wheels), model.n_u))
-        self.w = np.zeros((len(wheels), 1))
+    The law, per wheel: u(k) = (y_ref - f - e) / g, where
+
+    - y_ref = y + ``REFERENCE_SHARE`` (r - y): part of the way to the peak-slip target r a
+      tick (the plain one-tick demand is close to bang-bang through the actuator's rates);
+    - e is the model's one-step prediction error, low-passed with gain ``ERROR_GAIN`` a
+      tick: near the tyre's peak the wheel moves more per N m than the smooth network
+      says, and this term gives the law the integral action a fixed model lacks;
+    - the torque rises at most ``STEP_GRIP`` R Fz_hat a tick from what the wheel has (about
+      60 N m on the default car's front wheels, about half the modulator's build rate: the
+      law's torque is then what the wheel gets, not a rate-limited approximation of it) and
+      falls at most ``RELEASE_GRIP`` R Fz_hat (a wheel running to lock or spin is let off
+      fast, as ABS dumps). (Steps in units of R mu_hat Fz_hat instead, the same law on
+      every road, made the first cycle's dump on mu 0.3 too slow: locks of 0.13-0.18 s.)
+    - a wheel whose slip velocity is outside the model's ``y_limits`` (deep past the peak:
+      running to lock or spin) is let off at ``RELEASE_GRIP`` until it is back inside (the
+      network extrapolated there asked for more brake on a locking wheel).
+
+    The values were chosen on the loop's scenario at mu 0.6 (seeds 0-2; mu 0.3, the scored
+    road, not used): the README's table."""
+
+    SIGN = -1.0
+    NAME = "braking"
+    REFERENCE_SHARE: float  # each loop's own
+    ERROR_GAIN: float
+    STEP_GRIP = 0.05
+    RELEASE_GRIP = 0.2
+
+    def __init__(self, model: NarmaL2, params, wheels: np.ndarray):
+        from mjslip.vehicle.peak_slip import PeakSlip
+        if model.record.get("plant") != PLANTS[self.NAME]:
+            raise UserError(f"narma-l2 {self.NAME}: the model is identified on another "
+                            f"actuator path ({model.record.get('plant', 'the commands')!r}); "
+                            f"identify it with `mjslip controller identify` on random-slip "
+                            f"sweeps")
+        if model.d != 1 or model.n_u != 1 or model.n_w != 1:
+            raise UserError(f"narma-l2 {self.NAME}: the model has d={model.d}, "
+                            f"n_u={model.n_u}, n_w={model.n_w}; the law needs d=1, n_u=1 and "
+                            f"the speed as w")
+        self.model, self.peak, self.wheels = model, PeakSlip(params), wheels
+        self.radius = params.wheel_radius_m
+        self.min_speed_mps = float(model.record.get("speed_range_mps", [0.0])[0])
+        self.reset()
 
     def reset(self) -> None:
-        self.y[:] = 0.0
-        self.u[:] = 0.0
+        self.y = np.zeros((len(self.wheels), self.model.n_y))
+        self.predicted = None  # last tick's f and g (the model's, without e)
+        self.error = np.zeros(len(self.wheels))
 
-    def observe(self, slip: np.ndarray) -> None:
+    def torque_nm(self, slip, target, readings, applied_nm) -> np.ndarray:
+        """Each of the law's wheels' torque magnitude for the coming tick, N m (>= 0), from
+        the slip estimates and targets (all four wheels) and the torque magnitude each wheel
+        had over the last tick (``applied_nm``, its wheels)."""
+        vx = readings["sensor_vx_mps"]
+        v = max(vx, SLIP_SPEED_FLOOR_MPS)
         self.y[:, :-1] = self.y[:, 1:]
-        self.y[:, -1] = slip[self.wheels]
+        self.y[:, -1] = slip[self.wheels] * v
+        grip = self.radius * self.peak.estimated_loads(readings["imu_ax_mps2"],
+                                                       readings["imu_ay_mps2"])[self.wheels]
+        u_now = self.SIGN * applied_nm / grip
+        if self.predicted is not None:
+            f, g = self.predicted
+            self.error += self.ERROR_GAIN * (self.y[:, -1] - (f + g * u_now) - self.error)
+        f, g = self.model.f_g_batch(self.y, u_now[:, None], np.full((len(self.wheels), 1), vx))
+        self.predicted = (f, g)
+        y = self.y[:, -1]
+        reference = y + self.REFERENCE_SHARE * (target[self.wheels] * v - y)
+        u = (reference - f - self.error) / g
+        ulo, uhi = self.model.u_limits
+        torque = self.SIGN * np.clip(u, ulo, uhi) * grip
+        # Past the identified range the wheel is deep past the peak (running to lock or
+        # spin): the model does not hold there, the wheel is let off.
+        ylo, yhi = self.model.y_limits
+        outside = (y < ylo) | (y > yhi)
+        self.error[outside] = 0.0
+        torque = np.where(outside, 0.0, torque)
+        return np.clip(torque, applied_nm - self.RELEASE_GRIP * grip,
+                       applied_nm + self.STEP_GRIP * grip)
 
-    def output(self, target: float, vx: float) -> np.ndarray:
-        self.w[:] = vx
-        return self.model.control_batch(self.y, self.u, self.w, target)
 
-    def applied(self, torque: np.ndarray) -> None:
-        if self.model.n_u:
-            self.u[:, :-1] = self.u[:, 1:]
-            self.u[:, -1] = torque[self.wheels]
+class BrakeLaw(WheelLaw):
+    """The braking loop on all four wheels through the modulator (``WheelLaw``), with a rule
+    at walking pace: below ``HOLD_SPEED_MPS`` (or the lowest identified speed, if higher)
+    each wheel's brake torque is held at ``HOLD_SHARE`` of its mean over the last
+    ``MEAN_S`` of control, to the end of the stop. The slip estimate's tick-to-tick noise
+    there (0.024 at 2-5 m/s) exceeds the band the law works in; the cycle's mean sits at
+    the force peak, and 10 % below it the wheel stays on the stable side of the curve while
+    the car slows (a hand-back at full pedal locks the wheels for the rest of the stop;
+    holding the last tick's torque holds one sample of the cycle, often past the peak). A
+    wheel whose estimated slip passes ``HOLD_LOCK_SLIP`` while held (the load shifts as the
+    car comes to rest) has its held torque multiplied by ``HOLD_RELEASE`` each tick until
+    it turns again."""
+
+    REFERENCE_SHARE = 0.2
+    ERROR_GAIN = 0.2
+    HOLD_SPEED_MPS = 3.0
+    HOLD_SHARE = 0.9
+    MEAN_S = 0.25
+    HOLD_LOCK_SLIP = -0.3
+    HOLD_RELEASE = 0.8
+
+    def __init__(self, model: NarmaL2, params, dt: float):
+        super().__init__(model, params, np.arange(4))
+        self.hold_speed_mps = max(self.HOLD_SPEED_MPS, self.min_speed_mps)
+        self.mean_gain = min(1.0, dt / self.MEAN_S)
+
+    def reset(self) -> None:
+        super().reset()
+        self.held = None
+        self.mean_nm = None
+
+    def brake_nm(self, slip, target, readings, wheel) -> np.ndarray:
+        """Each wheel's brake torque to ask of the modulator, N m (>= 0; the caller bounds it
+        by the master cylinder's). ``wheel``: the brake torque each wheel had over the last
+        tick (the brake readings)."""
+        if readings["sensor_vx_mps"] <= self.hold_speed_mps:
+            if self.held is None:
+                self.held = self.HOLD_SHARE * (wheel if self.mean_nm is None else self.mean_nm)
+            # A wheel running to lock under its held torque is let off until it turns again.
+            self.held = np.where(slip < self.HOLD_LOCK_SLIP, self.HOLD_RELEASE * self.held,
+                                 self.held)
+            return self.held
+        self.held = None
+        self.mean_nm = (wheel.copy() if self.mean_nm is None
+                        else self.mean_nm + self.mean_gain * (wheel - self.mean_nm))
+        return self.torque_nm(slip, target, readings, wheel)
+
+
+class TractionLaw(WheelLaw):
+    """The traction loop on the driven wheels at the motor (``WheelLaw``): the law's torque is
+    the drive torque the wheel is to have over the tick; the motor's command that gives it
+    through the drive's first-order lag (``Timing.drive_lag_s``: the ECU's model of its
+    motor, which also tracks the applied torque the law reads) is
+    T_cmd = T_prev + (T_law - T_prev) / lag_gain, never above the driver's nor below 0.
+    Below the lowest identified speed the driver's torque passes."""
+
+    SIGN = 1.0
+    NAME = "traction"
+    REFERENCE_SHARE = 0.1
+    ERROR_GAIN = 0.1
+
+    def __init__(self, model: NarmaL2, params, dt: float, drive_lag_s: float):
+        from mjslip.vehicle.timing import lag_gain
+        super().__init__(model, params, np.flatnonzero(params.driven))
+        self.lag = lag_gain(drive_lag_s, dt)
+
+    def reset(self) -> None:
+        super().reset()
+        self.applied = np.zeros(len(self.wheels))
+
+    def drive_nm(self, slip, target, readings, driver_nm: np.ndarray) -> np.ndarray:
+        """The motor's command on the law's wheels (N m) under the driver's ``driver_nm``."""
+        driver = np.maximum(driver_nm[self.wheels], 0.0)
+        if readings["sensor_vx_mps"] > self.min_speed_mps:
+            law = self.torque_nm(slip, target, readings, self.applied)
+            command = self.applied + (law - self.applied) / self.lag
+            command = np.clip(command, 0.0, driver)
+        else:
+            command = driver
+        self.applied += self.lag * (command - self.applied)
+        return command
 
 
 @register
 class NarmaL2Car:
     name = "narma-l2"
-    description = ("NARMA-L2 traction and braking slip control per wheel on the estimator's slip "
-                   "ratios and yaw-rate steering on the gyro (identified per vehicle), over the "
-                   "scenario's driver")
+    description = ("NARMA-L2 slip control per wheel on the estimator's slip ratios (traction at "
+                   "the motor, braking on the modulator) and NARMA-L2 stability control by "
+                   "single-wheel braking (identified per vehicle), over the scenario's driver")
     oracle = False
     default_estimator = car_loops.DEFAULT_ESTIMATOR
 
     def __init__(self, plan, seed: int = 0):
+        from mjslip.controllers import narma_yaw
         car_loops.require_slip_estimates(plan, self.name)
         self.driver = Driver(plan, seed)
         p = self.params = plan.params
@@ -104,53 +253,59 @@ class NarmaL2Car:
                             f"{plan.scenario.vehicle!r} ({directory}); identify them with "
                             "`mjslip controller identify`")
         self.loops = load_loops(directory, p)
-        wheels = {"traction": np.flatnonzero(p.driven), "braking": np.arange(4)}
-        self.laws = {k: SlipLaw(m, wheels[k]) for k, m in self.loops.items() if k in SLIP_LOOPS}
-        self.yaw = SlipLaw(self.loops["yaw"], np.arange(1)) if "yaw" in self.loops else None
-        self.yaw_reference = car_loops.YawReference(p)
+        self.traction = (TractionLaw(self.loops["traction"], p, plan.control_dt_s,
+                                     plan.scenario.sim.timing.effective().drive_lag_s)
+                         if "traction" in self.loops else None)
+        self.braking = (BrakeLaw(self.loops["braking"], p, plan.control_dt_s)
+                        if "braking" in self.loops else None)
+        self.stability = None
+        if (directory / narma_yaw.LOOP).is_dir():
+            model = narma_yaw.load_model(directory / narma_yaw.LOOP, p)
+            self.stability = narma_yaw.YawMomentLaw(p, plan.control_dt_s, model)
         self.targets = car_loops.SlipTargets(p)
         self.reset()
 
     def reset(self) -> None:
         self.driver.reset()
-        for law in list(self.laws.values()) + [self.yaw] * (self.yaw is not None):
-            law.reset()
+        for law in (self.traction, self.braking, self.stability):
+            if law is not None:
+                law.reset()
 
     def act(self, t_s, readings, estimates):
         steer, torque = self.driver.act(t_s, readings, estimates)
         slip = car_loops.slip_estimates(estimates, self.name)
-        vx = readings["sensor_vx_mps"]
         torque = np.clip(torque, -self.params.wheel_torque_max_nm, self.params.wheel_torque_max_nm)
         master, wheel_brake = car_loops.brake_readings(readings)
         braking = master > BRAKING_MASTER_NM
         traction_target, braking_target = self.targets(readings)
+        law = self.traction
+        if law is not None:  # it only takes drive torque away, never brakes
+            driver = np.where(braking, 0.0, np.maximum(torque, 0.0))
+            drive = law.drive_nm(slip, traction_target, readings, driver)
+            torque = torque.copy()
+            torque[law.wheels] = np.where(driver[law.wheels] > 0, drive,
+                                          torque[law.wheels])
         brake_nm, intervene = master.copy(), np.zeros(4, bool)
-        for loop, law in self.laws.items():
-            law.observe(slip)
-            if vx > law.min_speed_mps:
-                law_nm = torque.copy()
-                if loop == "traction":
-                    law_nm[law.wheels] = law.output(traction_target[law.wheels], vx)
-                    torque = car_loops.limit_drive(torque, law_nm, (torque > 0) & ~braking)
-                else:
-                    law_nm[law.wheels] = law.output(braking_target[law.wheels], vx)
-                    brake_nm = np.clip(-law_nm, 0.0, master)
-                    intervene = braking & (brake_nm < master)
-        # What each wheel gets, as the identified plant's signed input.
-        applied = np.where(braking, -np.where(intervene, brake_nm, wheel_brake), torque)
-        for law in self.laws.values():
-            law.applied(applied)
-        if self.yaw is not None:
-            steer = self._steer(steer, readings, vx)
-        return steer, torque, car_loops.brake_command(brake_nm, intervene, readings)
-
-    def _steer(self, driver_steer: float, readings, vx: float) -> float:
-        law = self.yaw
-        law.observe(np.array([readings["imu_yaw_rate_radps"]]))
-        if vx <= law.min_speed_mps:
-            steer = driver_steer
-        else:
-            r_ref = self.yaw_reference(driver_steer, vx, readings["sensor_mu"])
-            steer = float(law.output(r_ref, vx)[0])
-        law.applied(np.array([steer]))
-        return steer
+        if self.braking is not None:
+            if braking.any():
+                brake_nm = np.clip(self.braking.brake_nm(slip, braking_target, readings,
+                                                         wheel_brake), 0.0, master)
+                intervene = braking & (brake_nm < master)
+            else:
+                self.braking.reset()
+        yaw = None
+        if self.stability is not None:
+            # The reference reads the measured road-wheel angle (this controller never steers).
+            yaw = self.stability.step(readings, estimates, readings["sensor_steer_rad"], master,
+                                      wheel_brake)
+            yaw = yaw if (yaw.intervene & ~intervene).any() else None
+        if yaw is None:
+            if not intervene.any():
+                return steer, torque
+            return steer, torque, car_loops.brake_command(brake_nm, intervene, readings)
+        # The stability law's wheel, where the braking loop does not control it, by the pump.
+        command = car_loops.brake_command(brake_nm, intervene, readings)
+        on = yaw.intervene & ~intervene
+        pumped = BrakeCommand.toward(np.where(on, yaw.brake_nm, np.nan), wheel_brake, active=True)
+        return steer, torque, BrakeCommand(np.where(on, pumped.state, command.state),
+                                           np.where(on, pumped.stop_nm, command.stop_nm))

@@ -449,6 +449,7 @@ def _identify_yaw_moment(args) -> int:
 
 
 def cmd_controller(args) -> int:
+    from mjslip.controllers.car_loops import DEFAULT_ESTIMATOR
     from mjslip.lab.slip_control import evaluate, identify
     from mjslip.runs.sweep.grid import parse_seeds
     if args.action == "identify":
@@ -465,7 +466,7 @@ def cmd_controller(args) -> int:
             raise UserError(f"--loops: unknown {', '.join(unknown)}; allowed: "
                             f"{', '.join(identify.LOOPS)}")
         result = identify.identify_all(args.inputs, args.out, args.vehicle or "seed000",
-                                       args.estimator or "narx-slip", args.seed, loops)
+                                       args.estimator or DEFAULT_ESTIMATOR, args.seed, loops)
         if args.json:
             _print_json(result)
         else:
@@ -796,8 +797,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("controller", help="identify the NARMA-L2 loops on sweeps, or score a "
                                           "controller on scenarios",
-                       description="identify: NARMA-L2 models of the car loops from sweeps of "
-                                   "the random-hold controller, written to --out DIR/LOOP/; "
+                       description="identify: NARMA-L2 models of the slip loops from "
+                                   "identification sweeps (traction: random-hold on "
+                                   "random-excitation; braking: random-slip on "
+                                   "straight-braking), written to --out DIR/LOOP/; "
                                    "eval: a registered controller's slip-control scores on "
                                    "scenarios, per mu, median and spread over seeds.")
     p.add_argument("action", choices=("identify", "eval"),
@@ -808,8 +811,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="identify: sweep directories; eval: scenarios")
     p.add_argument("--out", help="identify: directory to write (one model directory per loop)")
     p.add_argument("--loops", default="traction,braking",
-                   help="identify: loops (traction, braking, yaw; default traction,braking)")
-    p.add_argument("--estimator", help="identify: the slip feedback (default narx-slip); eval: "
+                   help="identify: loops (traction, braking; default both)")
+    p.add_argument("--estimator", help="identify: the slip feedback (default: narma-l2's, "
+                                       "default); eval: "
                                        "the run's estimator (default: the controller's own)")
     p.add_argument("--mu", metavar="MU,...", help="eval: road friction values (default: the "
                                                   "scenario's)")

@@ -1,5 +1,5 @@
-"""``esc-rules`` (and ``narma-esc``, on its thresholds): nothing below its thresholds, and
-never the driver's steering."""
+"""``esc-rules`` (and ``narma-esc`` and ``narma-l2``, on its thresholds): nothing below its
+thresholds, and never the driver's steering."""
 
 from __future__ import annotations
 
@@ -13,12 +13,13 @@ from mjslip.sim.layout import TRUTH_COLUMNS
 
 
 @pytest.mark.slow  # two 6 s runs, one with the default estimator: 3 s
-@pytest.mark.parametrize("name", ["esc-rules", "narma-esc"])
+@pytest.mark.parametrize("name", ["esc-rules", "narma-esc", "narma-l2"])
 def test_identical_to_the_driver_on_a_drive_below_its_thresholds(name):
     """A gentle slalom (36 m at 60 km/h, mu 1.0: about 0.2 g, well inside the linear
     single-track range, so the yaw rate follows the reference inside the deadbands): the
     stability controller (esc-rules over abs-rules; narma-esc, whose thresholds are
-    esc-rules') neither brakes nor steers, so every ground-truth column and command is the
+    esc-rules'; narma-l2 with its slip loops, whose traction law asks for more torque than
+    the driver's cruise) neither brakes nor steers, so every ground-truth column and command is the
     driver's, bit for bit, and no valve leaves rest."""
     logs = {}
     for controller in ("driver", name):

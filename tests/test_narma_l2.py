@@ -185,8 +185,8 @@ def test_the_written_out_jacobian_is_the_residuals_derivative():
 
 def test_the_controller_bench_steps_every_shipped_loop():
     """``mjslip bench``'s controller_step runs the shipped loops of the default car: the
-    three it was identified with, one time per tick."""
+    two slip loops and the stability loop, one time per tick."""
     from mjslip.lab import bench_learning
     out = bench_learning.controller_step()
-    assert out["controller_step_loops"] == ["traction", "braking", "yaw"]
+    assert out["controller_step_loops"] == ["traction", "braking", "yaw-moment"]
     assert out["controller_step_us"] > 0.0

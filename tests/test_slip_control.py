@@ -120,7 +120,7 @@ def test_traction_control_holds_the_slip_the_driver_alone_spins_past(accel_runs)
 def test_controller_identify_refuses_unknown_loops_and_eval_prints_scores(tmp_path, capsys):
     assert main(["controller", "identify", "narma-l2", str(tmp_path), "--out",
                  str(tmp_path / "m"), "--loops", "steer"]) == 2
-    assert "--loops: unknown steer; allowed: traction, braking, yaw" in capsys.readouterr().err
+    assert "--loops: unknown steer; allowed: traction, braking" in capsys.readouterr().err
     assert main(["controller", "eval", "pid", "straight-accel-low-mu", "--json"]) == 0
     result = strict_json(capsys.readouterr().out)
     assert result["estimator"] == "default"
@@ -172,14 +172,14 @@ def test_quick_experiment_writes_every_table_and_figure(tmp_path):
     for name in ("report.md", "tables.json", "identification_regression.png",
                  "identification_mse.png", "closed_loop_slip.png"):
         assert (tmp_path / name).stat().st_size > 0
-    assert set(tables["identification"]) == {"traction", "braking", "yaw"}
+    assert set(tables["identification"]) == {"traction", "braking"}
     configs = {(r["controller"], r["feedback"]) for r in tables["runs"]}
     assert configs == {("driver", "estimated"), ("abs-rules", "estimated"),
                        ("esc-rules", "estimated"), ("pid", "estimated"), ("narma-l2", "estimated"),
                        ("pid", "oracle"), ("narma-l2", "oracle")}
     # Every goal of the issue is judged, met or not, with the value it was judged on.
     goals = [g["goal"] for g in tables["goals"]]
-    assert sum("identification" in g for g in goals) == 3
+    assert sum("identification" in g for g in goals) == 2
     assert any("straight-accel-low-mu" in g for g in goals)
     assert any("straight-braking" in g for g in goals)
     assert any("double-lane-change" in g for g in goals)

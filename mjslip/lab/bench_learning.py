@@ -14,10 +14,10 @@ estimator_step_us: per registered estimator, the median wall time of one
 (trained estimators with their shipped models), after one untimed pass.
 
 controller_step_us: the learned parts of ``narma-l2`` per tick (its estimator's ``step``
-plus every identified loop's NARMA-L2 law: the slip loops for their wheels and the yaw
-loop, not the reference driver),
-median over the ticks of a logged ``straight-accel-low-mu`` run of that controller, after
-one untimed pass.
+plus every identified loop's NARMA-L2 law, each run every tick: the traction law on the
+driven wheels, the braking law on all four and the stability law; not the reference
+driver), median over the ticks of a logged ``straight-braking`` run of that controller,
+after one untimed pass.
 """
 
 from __future__ import annotations
@@ -88,35 +88,43 @@ def estimator_steps() -> dict:
 
 
 def controller_step() -> dict:
-    from mjslip.controllers import narma_car
-    plan = make_plan(scenario_mod.load("straight-accel-low-mu"), 0, "narma-l2")
+    """Estimator step plus every NARMA-L2 law on every tick of a logged ``straight-braking``
+    run of narma-l2 (each law every tick, whatever the mode: its cost)."""
+    from mjslip.controllers import car_loops, narma_car
+    from mjslip.vehicle.brakes import MASTER_COLUMNS
+    plan = make_plan(scenario_mod.load("straight-braking"), 0, "narma-l2")
     columns = run_mod.simulate(plan).as_dict()
     est = estimators.make(plan.estimator, estimators.EstimatorContext(plan.params,
                                                                       plan.control_dt_s))
     controller = narma_car.NarmaL2Car(plan)
-    laws = list(controller.laws.values())
-    yaw = controller.yaw
+    traction, braking, stability = controller.traction, controller.braking, controller.stability
     rows = estimators.inputs_of(columns, est.inputs)
-    vx, r = columns["sensor_vx_mps"], columns["imu_yaw_rate_radps"]
-    mu, ax, ay = columns["sensor_mu"], columns["imu_ax_mps2"], columns["imu_ay_mps2"]
+    slip_at = [est.outputs.index(c) for c in car_loops.SLIP_COLUMNS]
+    keys = [c for c in columns if c.startswith(("sensor_", "imu_"))]
+    readings = [{k: columns[k][i] for k in keys} for i in range(len(rows))]
+    wheel = np.column_stack([columns[c] for c in car_loops.WHEEL_BRAKE_READINGS])
+    master = np.column_stack([columns[c] for c in MASTER_COLUMNS])
     targets = controller.targets.peak
-    torque, steer = np.zeros(4), np.zeros(1)
-    for _ in range(2):
+    full = np.full(4, plan.params.wheel_torque_max_nm)  # the driver's floored pedal
+    for _ in range(2):  # the first pass is the warm-up (compilation)
         est.reset()
+        controller.reset()
         times = np.empty(len(rows))
         for k, x in enumerate(rows):
+            r = readings[k]
             t0 = time.perf_counter()
-            slip = est.step(x)
-            target, _ = targets.at(mu[k], ax[k], ay[k])
-            for law in laws:
-                law.observe(slip)
-                torque[law.wheels] = law.output(target[law.wheels], vx[k])
-                law.applied(torque)
-            if yaw is not None:
-                yaw.observe(r[k:k + 1])
-                steer[:] = yaw.output(0.0, vx[k])
-                yaw.applied(steer)
+            out = est.step(x)
+            slip = out[slip_at]
+            t_target, b_target = targets.at(r["sensor_mu"], r["imu_ax_mps2"], r["imu_ay_mps2"])
+            if traction is not None:
+                traction.drive_nm(slip, t_target, r, full)
+            if braking is not None:
+                braking.brake_nm(slip, b_target, r, wheel[k])
+            if stability is not None:
+                stability.step(r, dict(zip(est.outputs, out)), r["sensor_steer_rad"],
+                               master[k], wheel[k])
             times[k] = time.perf_counter() - t0
-    loops = [law.model.record.get("loop") for law in laws] + ["yaw"] * (yaw is not None)
+    loops = [name for name, law in (("traction", traction), ("braking", braking),
+                                    ("yaw-moment", stability)) if law is not None]
     return {"controller_step_us": round(float(np.median(times)) * 1e6, 2),
             "controller_step_loops": loops}

@@ -1,13 +1,14 @@
 """The slip baselines on the scored conditions, and the slip estimate they feed back.
 
 ``python3 -m mjslip.lab.slip_control.baselines [--workers N] [--json FILE]`` runs, on both
-cars and seeds 0-2, the driver alone, ``abs-rules`` and ``pid`` (their default estimator,
-``default``) on ``straight-braking`` mu 0.3 from 60, 80 and 100 km/h, ``split-mu-braking``
-from 80 km/h and ``straight-accel-low-mu`` mu 0.3, and prints the README's tables in
+cars and seeds 0-2, the driver alone, ``abs-rules``, ``pid`` and ``narma-l2`` (their default
+estimator, ``default``) and ``narma-l2`` on the truth, on ``straight-braking`` mu 0.3 from
+60, 80 and 100 km/h, ``split-mu-braking`` from 80 km/h, ``mu-step`` and
+``straight-accel-low-mu`` mu 0.3, and prints the README's tables in
 Markdown: per cell the median over seeds [min, max] of the stop over v0^2 / (2 mu g), the
 longest locked wheel, the RMS slip-ratio error against the peak-slip map, and on split
 friction the lateral deviation and the heading change; then, on the same runs of
-``abs-rules`` and ``pid``, the slip estimate's RMS error and bias above 5 m/s (the running
+``abs-rules``, ``pid`` and ``narma-l2``, the slip estimate's RMS error and bias above 5 m/s (the running
 estimator's: ``wheel-kf-nn`` on a car with its model, else ``wheel-kf``) beside ``wheel-kf``'s
 on the same readings, the kinematic formula's (omega R - v_w) / v_w from the same sensors and
 ``narx-slip``'s.
@@ -31,11 +32,13 @@ from mjslip.runs import metrics, run
 from mjslip.runs.plan import make_plan
 
 VEHICLES = ("seed000", "bmw320i")
-CONTROLLERS = ("driver", "abs-rules", "pid")
+CONTROLLERS = ("driver", "abs-rules", "pid", "narma-l2", "narma-l2 (truth)")
+"""``NAME (truth)``: the controller on the ground truth (``--estimator oracle``), the oracle
+ablation; its estimate columns are left out (it reads no estimate)."""
 SEEDS = (0, 1, 2)
 CELLS = (("straight-braking", 60.0, 0.3), ("straight-braking", 80.0, 0.3),
          ("straight-braking", 100.0, 0.3), ("split-mu-braking", 80.0, None),
-         ("straight-accel-low-mu", None, 0.3))
+         ("mu-step", None, None), ("straight-accel-low-mu", None, 0.3))
 SCORES = ("stopping_distance_over_ideal", "stopping_distance_m", "max_wheel_locked_s",
           "slip_rms_error", "max_lateral_deviation_m", "stop_heading_change_rad", "lost_control",
           "stopping_distance_peak_m")
@@ -44,14 +47,16 @@ ESTIMATE_FAST_MPS = 5.0
 
 def one(job) -> dict:
     vehicle, controller, (scenario, speed, mu), seed, reference = job
+    name = controller.removesuffix(" (truth)")
     plan = make_plan(load(scenario, speed_kmh=speed, mu=mu, vehicle=vehicle,
-                          sets=[f"sim.speed_reference={reference}"]), seed, controller)
+                          sets=[f"sim.speed_reference={reference}"]), seed, name,
+                     "oracle" if name != controller else None)
     log = run.simulate(plan).as_dict()
     m = metrics.compute(log, plan)
     row = {"vehicle": vehicle, "controller": controller, "scenario": scenario,
            "speed_kmh": plan.scenario.speed_kmh, "mu": plan.scenario.road.mu, "seed": seed,
            **{k: m.get(k) for k in SCORES}}
-    if controller != "driver":
+    if controller in ("abs-rules", "pid", "narma-l2"):
         truth = np.array([log[f"slip_ratio_{w}"] for w in WHEELS])
         fast = log["vx_mps"] > ESTIMATE_FAST_MPS
         context = estimators.EstimatorContext(plan.params, plan.control_dt_s)
@@ -99,7 +104,7 @@ def tables(rows: list[dict]) -> str:
             "narx-slip bias |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (vehicle, scenario, speed, mu, controller), group in groups.items():
-        if controller == "driver":
+        if controller not in ("abs-rules", "pid", "narma-l2"):
             continue
         cells = [_cell(group, f"{n}_{q}") for n in ("estimate", "wheel-kf", "kinematic",
                                                     "narx-slip")

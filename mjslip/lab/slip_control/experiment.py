@@ -1,8 +1,9 @@
 """``mjslip experiment slip-control``: seed 000's NARMA-L2 slip control, end to end, against the
 classical baselines.
 
-1. Identification data: a sweep of ``random-excitation`` driven by the ``random-hold``
-   controller (``DIR/sweeps/identify``, resumable).
+1. Identification data: sweeps of ``straight-accel-low-mu`` (the traction loop, at the
+   motor) and ``straight-braking`` (the braking loop, on the modulator) driven by the
+   ``random-slip`` controller (``DIR/sweeps/identify-LOOP``, resumable).
 2. Identification of each loop (``identify``) on the shipped estimator's slip ratios:
    validation R and MSE against epoch (seed 000's Figs. 6 and 7; its R = 0.999 and best
    validation MSE 5.8e-10 quoted beside ours), models in ``DIR/models/narma-l2-VEHICLE``.
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -29,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 from mjslip import atomic, jsonio
-from mjslip.constants import GRAVITY_MPS2
 from mjslip.controllers import narma_car
 from mjslip.errors import SimulationDiverged, UserError
 from mjslip.lab.slip_control import identify
@@ -43,15 +44,16 @@ CONFIGS = (("driver", None), ("abs-rules", None), ("esc-rules", None), ("pid", N
            ("narma-l2", None), ("pid", "oracle"), ("narma-l2", "oracle"))
 SCORES = ("cones_hit", "passed", "lost_control", "peak_abs_beta_rad", "max_lateral_deviation_m",
           "slip_rms_error", "max_wheel_locked_s", "time_to_speed_s", "stopping_distance_m",
-          "brake_speed_mps")
+          "brake_speed_mps", "stopping_distance_over_ideal")
 SEED000_R, SEED000_MSE = 0.999, 5.8375e-10
+IDENT_SETS = {"traction": [], "braking": ["duration_s=30"]}
+"""A random-slip stop lasts until rest, from up to 130 km/h on mu 0.2 about 27 s."""
 
 
 @dataclasses.dataclass(frozen=True)
 class Grid:
-    ident_speeds: tuple
-    ident_mus: tuple
-    ident_seeds: tuple
+    ident: dict
+    """Per loop, its identification sweep's (speeds, mus, seeds)."""
     points: tuple
     """(scenario, speeds or None for its own, mus or None for its own)."""
     seeds: tuple
@@ -59,7 +61,9 @@ class Grid:
 
 
 DLC_SPEEDS = (44, 46, 48, 50, 52, 54, 56)
-FULL = Grid((30, 50, 70, 90, 110), (0.3, 0.6, 1.0), (0, 1),
+IDENT_MUS = (0.2, 0.45, 0.7, 1.0)
+FULL = Grid({"traction": ((10, 20, 40, 60), IDENT_MUS, (0, 1, 2, 3)),
+             "braking": ((50, 80, 110, 130), IDENT_MUS, (0, 1, 2, 3))},
             (("straight-accel-low-mu", None, (0.3, 0.6, 0.8, 1.0)),
              ("straight-braking", (60, 80, 100), (0.3, 0.6, 0.8, 1.0)),
              ("split-mu-braking", None, None), ("mu-step", None, None),
@@ -68,7 +72,7 @@ FULL = Grid((30, 50, 70, 90, 110), (0.3, 0.6, 1.0), (0, 1),
              ("double-lane-change", DLC_SPEEDS, (0.6,)),
              ("double-lane-change", (50,), (0.8, 1.0))),
             (0, 1, 2), 300)
-QUICK = Grid((50,), (0.3, 1.0), (0,),
+QUICK = Grid({"traction": ((20,), (0.45,), (0,)), "braking": ((80,), (0.45,), (0,))},
              (("straight-accel-low-mu", None, (0.3,)), ("straight-braking", (100,), (0.3,)),
               ("double-lane-change", (46, 50), (0.6,))),
              (0,), 15)
@@ -164,55 +168,73 @@ def _cell(table, scenario, controller, feedback="estimated", mu=None, speed=None
 
 
 def goals(table: list[dict], ident: dict) -> list[dict]:
-    """The issue's goals with their measured values and verdicts."""
+    """The slip loops' goals (medians over seeds, on estimates), each with its measured
+    value and verdict; a goal whose runs are not in the grid is left out."""
     out = []
     for loop, r in ident.items():
-        out.append({"goal": f"identification R >= 0.999 ({loop}, validation)",
-                    "value": r["val_r"], "met": r["val_r"] >= 0.999})
+        s = r["identification"]
+        out.append({"goal": f"identification ({loop}, validation): one-step error <= 0.005 "
+                            "(slip ratio), R on the increments >= 0.95, R on the levels >= "
+                            "0.999", "value": s["one_step_rms"],
+                    "r_increments": s["r_increments"], "r_levels": s["r_levels"],
+                    "met": s["one_step_rms"] <= 0.005 and s["r_increments"] >= 0.95
+                    and s["r_levels"] >= 0.999})
     med = lambda e, k: e[k]["median"] if e is not None and e[k] is not None else None
-    accel = {c: _cell(table, "straight-accel-low-mu", c, mu=0.3) for c in ("driver", "pid",
-                                                                            "narma-l2")}
-    n, d, p = (med(accel[c], "slip_rms_error") for c in ("narma-l2", "driver", "pid"))
-    if None not in (n, d, p):
-        out.append({"goal": "straight-accel-low-mu mu 0.3: NARMA-L2 RMS slip error <= half "
-                            "the driver's and <= pid's", "value": n, "driver": d, "pid": p,
-                    "met": n <= 0.5 * d and n <= p})
+    baselines = ("abs-rules", "pid")
+    accel = {c: med(_cell(table, "straight-accel-low-mu", c, mu=0.3), "slip_rms_error")
+             for c in ("narma-l2",) + baselines}
+    if None not in accel.values():
+        n = accel["narma-l2"]
+        out.append({"goal": "straight-accel-low-mu mu 0.3: RMS slip error <= 0.02 and below "
+                            "abs-rules' and pid's", "value": n, **accel,
+                    "met": n <= 0.02 and all(n < accel[c] for c in baselines)})
     for e in table:
-        if (e["scenario"], e["controller"], e["feedback"], e["mu"]) == (
+        if (e["scenario"], e["controller"], e["feedback"], e["mu"]) != (
                 "straight-braking", "narma-l2", "estimated", 0.3):
-            v0, dist = med(e, "brake_speed_mps"), med(e, "stopping_distance_m")
-            ideal = None if v0 is None else v0 ** 2 / (2 * 0.3 * GRAVITY_MPS2)
-            locked = med(e, "max_wheel_locked_s")
-            # A run that does not stop within its duration has no distance: not met.
-            out.append({"goal": f"straight-braking {e['speed_kmh']:g} km/h mu 0.3: stopping "
-                                "distance within 10 % of v^2/(2 mu g), no wheel locked > 0.2 s",
-                        "value": dist, "v2_over_2mug": ideal, "max_wheel_locked_s": locked,
-                        "met": bool(dist is not None and ideal is not None and locked is not None
-                                    and abs(dist - ideal) <= 0.1 * ideal and locked <= 0.2)})
-    highest = {}
-    for c in ("driver", "pid", "narma-l2"):
-        passing = [e["speed_kmh"] for e in table
-                   if (e["scenario"], e["controller"], e["feedback"], e["mu"]) ==
-                   ("double-lane-change", c, "estimated", 0.6) and med(e, "passed") == 1.0]
-        highest[c] = max(passing) if passing else None
-    baseline = max([v for c, v in highest.items() if c != "narma-l2" and v is not None],
-                   default=None)
-    if baseline is not None:
+            continue
+        over, locked = med(e, "stopping_distance_over_ideal"), med(e, "max_wheel_locked_s")
+        others = {c: med(_cell(table, "straight-braking", c, mu=0.3, speed=e["speed_kmh"]),
+                         "stopping_distance_over_ideal") for c in baselines}
+        # A run that does not stop within its duration has no distance: not met.
+        out.append({"goal": f"straight-braking {e['speed_kmh']:g} km/h mu 0.3: stop within "
+                            "5 % of v0^2/(2 mu g), no wheel locked > 0.1 s, shorter than "
+                            "abs-rules and pid", "value": over, "max_wheel_locked_s": locked,
+                    **{f"{c}_over_ideal": v for c, v in others.items()},
+                    "met": bool(over is not None and locked is not None and over <= 0.05
+                                and locked <= 0.1
+                                and all(v is not None and over < v for v in others.values()))})
+    for scenario in ("split-mu-braking", "mu-step"):
+        e, abs_rules = (_cell(table, scenario, c) for c in ("narma-l2", "abs-rules"))
+        if e is None or abs_rules is None:
+            continue
+        dist, locked = med(e, "stopping_distance_m"), med(e, "max_wheel_locked_s")
+        theirs = med(abs_rules, "stopping_distance_m")
+        stops = dist is not None or theirs is None  # mu-step is a drive: no stop to compare
+        out.append({"goal": f"{scenario}: no wheel locked > 0.1 s, stop at least as short as "
+                            "abs-rules'", "value": locked, "stopping_distance_m": dist,
+                    "abs_rules_stopping_distance_m": theirs,
+                    "met": bool(locked is not None and locked <= 0.1 and stops
+                                and (theirs is None or dist <= theirs))})
+    for mu in (0.6, 1.0):
+        highest = {}
+        for c in ("driver", "narma-l2"):
+            passing = [e["speed_kmh"] for e in table
+                       if (e["scenario"], e["controller"], e["feedback"], e["mu"]) ==
+                       ("double-lane-change", c, "estimated", mu) and med(e, "passed") == 1.0]
+            highest[c] = max(passing) if passing else None
+        if highest["driver"] is None:
+            continue
         mine = highest["narma-l2"]
-        ok = mine is not None and mine >= baseline
-        beta_n = med(_cell(table, "double-lane-change", "narma-l2", mu=0.6, speed=baseline),
-                     "peak_abs_beta_rad")
-        beta_d = med(_cell(table, "double-lane-change", "driver", mu=0.6, speed=baseline),
-                     "peak_abs_beta_rad")
-        out.append({"goal": "double-lane-change mu 0.6: NARMA-L2 passes at the best baseline's "
-                            "highest passing speed, with a lower peak |beta| than the driver",
-                    "value": mine, "baseline_highest_kmh": baseline, "highest_kmh": highest,
-                    "peak_beta_deg": {"narma-l2": None if beta_n is None else
-                                      float(np.degrees(beta_n)),
-                                      "driver": None if beta_d is None else
-                                      float(np.degrees(beta_d))},
-                    "met": bool(ok and beta_n is not None and beta_d is not None
-                                and beta_n < beta_d)})
+        beta = {c: med(_cell(table, "double-lane-change", c, mu=mu, speed=highest["driver"]),
+                       "peak_abs_beta_rad") for c in ("driver", "narma-l2")}
+        out.append({"goal": f"double-lane-change mu {mu:g}: highest passing speed at least "
+                            "the driver's, peak |beta| there at most 0.7 of the driver's",
+                    "value": mine, "driver_highest_kmh": highest["driver"],
+                    "peak_beta_deg": {c: None if v is None else float(np.degrees(v))
+                                      for c, v in beta.items()},
+                    "met": bool(mine is not None and mine >= highest["driver"]
+                                and None not in beta.values()
+                                and beta["narma-l2"] <= 0.7 * beta["driver"])})
     return out
 
 
@@ -229,22 +251,26 @@ def run_experiment(out, quick: bool = False, vehicle: str | None = None,
         raise UserError(f"--workers {workers}: allowed: 1 or more")
     out.mkdir(parents=True, exist_ok=True)
     sets = [f"vehicle={vehicle}"]
-    points = grid_points(["random-excitation"], list(grid.ident_speeds), list(grid.ident_mus),
-                         list(grid.ident_seeds), sets, "random-hold", None)
-    t0 = time.perf_counter()
-    summary = sweep(out / "sweeps" / "identify", points, workers=workers, progress=True,
-                    echo=False, engine=engine, address=address)
-    say(f"identification sweep: {summary['ok']} ok ({summary['lost_control']} lost control), "
-        f"{time.perf_counter() - t0:.0f} s")
+    sweeps = {f"identify-{loop}": grid_points([identify.SCENARIOS[loop]], list(speeds),
+                                               list(mus), list(seeds),
+                                               sets + IDENT_SETS[loop], "random-slip", None)
+              for loop, (speeds, mus, seeds) in grid.ident.items()}
+    for name, grid_of in sweeps.items():
+        t0 = time.perf_counter()
+        summary = sweep(out / "sweeps" / name, grid_of, workers=workers, progress=True,
+                        echo=False, engine=engine, address=address)
+        say(f"{name} sweep: {summary['ok']} ok ({summary['lost_control']} lost control), "
+            f"{time.perf_counter() - t0:.0f} s")
     models = out / "models"
     ident, histories = {}, {}
     for loop in identify.LOOPS:
         t0 = time.perf_counter()
-        ctl = identify.identify([str(out / "sweeps" / "identify")], loop, vehicle,
-                                max_epochs=grid.max_epochs)
+        ctl = identify.identify([str(out / "sweeps" / name) for name in sweeps], loop,
+                                vehicle, max_epochs=grid.max_epochs)
         ctl.save(models / f"narma-l2-{vehicle}" / loop)
         ident[loop] = {k: ctl.record[k] for k in ("val_r", "val_mse_plant", "val_mse", "epochs",
-                                                  "best_epoch", "samples", "stop_reason")}
+                                                  "best_epoch", "samples", "stop_reason",
+                                                  "identification")}
         ident[loop].update(d=ctl.d, n_u=ctl.n_u, n_y=ctl.n_y, hidden=ctl.hidden)
         target, pred = ctl.validation
         keep = np.random.default_rng(0).permutation(len(target))[:3000]
@@ -252,6 +278,13 @@ def run_experiment(out, quick: bool = False, vehicle: str | None = None,
                            "prediction": pred[keep]}
         say(f"identified {loop}: validation R {ctl.record['val_r']:.4f} in "
             f"{time.perf_counter() - t0:.0f} s")
+    # The stability loop is identified by its own pipeline (mjslip.lab.yaw_moment): the
+    # shipped model, where the vehicle has one.
+    from mjslip.controllers import narma_yaw
+    shipped = narma_car.model_dir(vehicle) / narma_yaw.LOOP
+    if shipped.is_dir():
+        shutil.copytree(shipped, models / f"narma-l2-{vehicle}" / narma_yaw.LOOP,
+                        dirs_exist_ok=True)
     rows = closed_loop(jobs_of(grid, vehicle), models, workers)
     table = medians(rows)
     tables = {"vehicle": vehicle, "quick": quick, "identification": ident,

@@ -1,20 +1,16 @@
-"""Identification of the NARMA-L2 car loops from sweeps of the ``random-hold`` controller.
+"""Identification of the NARMA-L2 slip loops from ``random-slip`` sweeps.
 
-Each loop is one single-input single-output plant with the speed as exogenous input:
-
-- ``traction``: a driven wheel's torque command (0 .. T_max, N m) -> its estimated slip
-  ratio, in the traction blocks (torque command >= 0);
-- ``braking``: any wheel's torque command (-T_max .. 0) -> its estimated slip ratio, in the
-  braking blocks;
-- ``yaw``: the steering command (rad) -> the gyro's yaw rate, in the steering phase.
+Each loop is a wheel on its actuator, d = 1: the torque the wheel had over a tick per its
+estimated R Fz_hat (braking: the modulator's brake torque, from ``straight-braking``;
+traction: the motor's drive torque on the driven wheels, from ``straight-accel-low-mu``)
+-> its slip velocity kappa_hat max(vx, 0.5), with the speed as exogenous input, down to
+``WHEEL_MIN_SPEED_MPS`` (``wheel_records``).
 
 The outputs are what the loop will feed back: the estimator's slip ratios, computed from
 each episode's logged sensors (``Estimator.predict``, the same numbers the running
-estimator gives), not the ground truth. Records are the contiguous stretches of one mode
-above 5 m/s, less their first ``SETTLE_TICKS`` (the actuator still carries the other
-mode's command); the four wheels' stretches are records of one shared model. d and n_u
-follow the actuators: the drive's 20 ms lag, the brakes' 50 ms dead time and 30 ms lag
-(``Timing``), the steering's rate limit.
+estimator gives), not the ground truth; the wheels' records are records of one shared
+model. Each model's record carries ``identification`` (``scores``): the one-step error in
+slip-ratio units, R on the levels and on the increments, on the validation split.
 """
 
 from __future__ import annotations
@@ -26,7 +22,8 @@ import numpy as np
 
 from mjslip import atomic, estimators, jsonio
 from mjslip.constants import WHEELS
-from mjslip.controllers import random_hold
+from mjslip.controllers.car_loops import DEFAULT_ESTIMATOR
+from mjslip.controllers.narma_car import PLANTS, SLIP_SPEED_FLOOR_MPS
 from mjslip.controllers.narma_l2 import NarmaL2
 from mjslip.errors import UserError
 from mjslip.estimators import EstimatorContext, inputs_of
@@ -34,9 +31,12 @@ from mjslip.lab import datasets
 from mjslip.protocols.scenario import load
 from mjslip.runs.plan import make_plan
 
-SETTLE_TICKS = 10
-MIN_SPEED_MPS = 3.0
 SPEED_LIMITS = (0.0, 40.0)
+WHEEL_MIN_SPEED_MPS = 0.8
+WHEEL_SETTLE_TICKS = 5
+U_LIMITS = {"braking": (-1.6, 0.0), "traction": (0.0, 1.6)}
+"""The slip loops' input ranges, torque per R Fz_hat (``random-slip`` levels reach 1.3 times
+the grip on the nominal friction)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,102 +45,142 @@ class Loop:
     d: int
     n_u: int
     y_limits: tuple[float, float]
+    """The slip velocity's range, m/s (the braking loop's negative)."""
     n_y: int = 2
-    hidden: int = 6
-    min_partial: float = 0.02
+    hidden: int = 8
+    min_partial: float = 0.0
     stride: int = 2
-    held_input: bool = True
+    """Every stride-th sample trains (neighbouring ticks say almost the same)."""
+    held_input: bool = False
 
 
 LOOPS = {
-    "traction": Loop("traction", d=5, n_u=2, y_limits=(-0.15, 0.6), held_input=False),
-    "braking": Loop("braking", d=8, n_u=7, y_limits=(-0.6, 0.15), min_partial=0.0,
-                    held_input=False),
-    "yaw": Loop("yaw", d=12, n_u=0, y_limits=(-1.0, 1.0)),
+    "traction": Loop("traction", d=1, n_u=1, y_limits=(-1.0, 3.0)),
+    "braking": Loop("braking", d=1, n_u=1, y_limits=(-3.0, 1.0)),
 }
+
+
+SCENARIOS = {"traction": "straight-accel-low-mu", "braking": "straight-braking"}
 
 
 def params_of(vehicle: str):
     return make_plan(load("straight", vehicle=vehicle)).params
 
 
-def _stretches(mask: np.ndarray):
-    """(start, stop) of the runs of True in mask, less their first SETTLE_TICKS."""
-    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
-    for a, b in zip(edges[::2], edges[1::2]):
-        if b - a > SETTLE_TICKS + 20:
-            yield a + SETTLE_TICKS, b
+def wheel_records(episodes, params, estimator: str, loop: str) -> tuple[list, list, list]:
+    """(u, y, w) records of a slip loop on its actuator, from ``random-slip`` episodes.
 
-
-def records(episodes, loop: str, params, estimator: str) -> tuple[list, list, list]:
-    """(u, y, w) record lists of one loop from the identification episodes."""
+    u(k): the torque the wheel had over tick k per R Fz_hat(k) (braking: minus the brake
+    torque of the ECU's pressure model, ``brake_torque_{w}_nm``; traction: the motor's drive
+    torque, ``drive_torque_{w}_nm``; both logged in row k after the tick's actuation, a
+    controller reads the brake's at k + 1); y(k): the slip velocity kappa_hat
+    max(vx, ``SLIP_SPEED_FLOOR_MPS``), m/s; w: vx. Records: the stretches of the loop's
+    mode (braking: the master cylinder pressurised; traction: a driven wheel under drive,
+    no brake) above ``WHEEL_MIN_SPEED_MPS``, less their first ``WHEEL_SETTLE_TICKS``."""
+    from mjslip.vehicle.brakes import BRAKING_MASTER_NM
+    from mjslip.vehicle.peak_slip import PeakSlip
+    peak = PeakSlip(params)
     est = None
     us, ys, ws = [], [], []
     for ep in episodes:
         t, vx = ep["t_s"], ep["sensor_vx_mps"]
-        torque_from = random_hold.torque_phase_from_s(t[-1] + (t[1] - t[0]))
-        moving = vx > MIN_SPEED_MPS
-        if loop == "yaw":
-            phase = (t >= random_hold.SETTLE_S) & (t < torque_from)
-            for a, b in _stretches(phase & moving):
-                us.append(ep["steer_cmd_rad"][a:b])
-                ys.append(ep["imu_yaw_rate_radps"][a:b])
-                ws.append(vx[a:b, None])
-            continue
-        torque_phase = t >= torque_from
-        if est is None:  # at the episodes' control period (a model refuses another)
+        if est is None:
             est = estimators.make(estimator, EstimatorContext(params, float(t[1] - t[0])))
         slip = est.predict(inputs_of(ep.columns, est.inputs))
-        cols = [est.outputs.index(f"slip_ratio_hat_{w}") for w in WHEELS]
+        fz0, per_ax, per_ay, min_load = peak.load_coefficients()  # estimated_loads, per tick
+        loads = np.maximum(fz0 + np.outer(ep["imu_ax_mps2"], per_ax)
+                           + np.outer(ep["imu_ay_mps2"], per_ay), min_load)
+        grip = params.wheel_radius_m * loads
+        moving = (vx > WHEEL_MIN_SPEED_MPS) & np.r_[vx[1:] > WHEEL_MIN_SPEED_MPS, False]
         for i, w in enumerate(WHEELS):
-            torque = ep[f"torque_cmd_{w}_nm"]
-            if loop == "traction" and not params.driven[i]:
+            braked = ep[f"brake_master_torque_{w}_nm"] > BRAKING_MASTER_NM
+            if loop == "braking":
+                u = -ep[f"brake_torque_{w}_nm"] / grip[:, i]
+                mode = braked
+            elif params.driven[i]:
+                u = ep[f"drive_torque_{w}_nm"] / grip[:, i]
+                mode = (ep[f"torque_cmd_{w}_nm"] > 0) & ~braked
+            else:
                 continue
-            mode = torque >= 0 if loop == "traction" else torque <= 0
-            for a, b in _stretches(mode & moving & torque_phase):
-                us.append(torque[a:b])
-                ys.append(slip[a:b, cols[i]])
-                ws.append(vx[a:b, None])
+            y = slip_velocity(slip[:, est.outputs.index(f"slip_ratio_hat_{w}")], vx)
+            edges = np.flatnonzero(np.diff(np.r_[0, (mode & moving).astype(np.int8), 0]))
+            for a, b in zip(edges[::2], edges[1::2]):
+                a += WHEEL_SETTLE_TICKS
+                if b - a >= 20:
+                    us.append(u[a:b])
+                    ys.append(y[a:b])
+                    ws.append(vx[a:b, None])
     if not us:
-        raise UserError(f"identify {loop}: no usable records (sweeps of the random-hold "
-                        "controller above 3 m/s are needed)")
+        raise UserError(f"identify {loop}: no usable records (sweeps of the random-slip "
+                        f"controller on {SCENARIOS[loop]} are needed)")
     return us, ys, ws
 
 
+def slip_velocity(slip_ratio, vx):
+    """The braking loop's output: kappa max(vx, SLIP_SPEED_FLOOR_MPS), m/s."""
+    return np.asarray(slip_ratio) * np.maximum(vx, SLIP_SPEED_FLOOR_MPS)
+
+
+def scores(ctl: NarmaL2, u, y, w) -> dict:
+    """One-step (d-step) error in slip-ratio units, R on the levels and R on the increments
+    y(k+d) - y(k), on the validation split of the loop's own records; with the error by
+    speed band (the estimate's tick-to-tick noise grows as the car slows)."""
+    phi, uk, target = ctl.regressors(u, y, w)
+    pred = ctl._y_of(ctl._predict_n(phi, uk))
+    y_d, y_k = ctl._y_of(target), ctl._y_of(phi[:, 0])
+    lo, hi = SPEED_LIMITS
+    speed = lo + (phi[:, ctl.n_y + ctl.n_u] + 1.0) * (hi - lo) / 2.0
+    per = np.maximum(speed, SLIP_SPEED_FLOOR_MPS)
+    pred, y_d, y_k = pred / per, y_d / per, y_k / per
+    from mjslip.estimators.learning.network import split_indices
+    val = split_indices(len(target), ctl.seed).val
+    err = pred[val] - y_d[val]
+    bands = {}
+    for a, b in ((1, 5), (5, 10), (10, 20), (20, 40)):
+        s = val[(speed[val] >= a) & (speed[val] < b)]
+        if len(s):
+            bands[f"{a}-{b}"] = float(np.sqrt(np.mean((pred[s] - y_d[s]) ** 2)))
+    return {"one_step_rms": float(np.sqrt(np.mean(err ** 2))),
+            "r_levels": float(np.corrcoef(pred[val], y_d[val])[0, 1]),
+            "r_increments": float(np.corrcoef(pred[val] - y_k[val], y_d[val] - y_k[val])[0, 1]),
+            "one_step_rms_by_speed_mps": bands}
+
+
 def identify(sweeps: list[str], loop: str, vehicle: str = "seed000",
-             estimator: str = "narx-slip", seed: int = 0, max_epochs: int = 300) -> NarmaL2:
-    """One loop's NARMA-L2, identified on the sweeps' random-hold episodes."""
-    spec = LOOPS[loop]
+             estimator: str = DEFAULT_ESTIMATOR, seed: int = 0,
+             max_epochs: int = 300) -> NarmaL2:
+    """One loop's NARMA-L2, identified on the sweeps' episodes of its scenario."""
     params = params_of(vehicle)
     episodes = []
     for sweep in sweeps:
-        found = datasets.from_sweep(sweep).episodes
-        episodes += [e for e in found if "torque_cmd_fl_nm" in e.columns]
+        episodes += datasets.from_sweep(sweep, [SCENARIOS[loop]]).episodes
     if not episodes:
-        raise UserError(f"identify: no usable episodes in {', '.join(sweeps)}")
-    u, y, w = records(episodes, loop, params, estimator)
-    if loop == "yaw":
-        u_limits = (-params.steer_max_rad, params.steer_max_rad)
-    elif loop == "traction":
-        u_limits = (0.0, params.wheel_torque_max_nm)
-    else:
-        u_limits = (-params.wheel_torque_max_nm, 0.0)
-    ctl = NarmaL2(n_y=spec.n_y, n_u=spec.n_u, hidden=spec.hidden, d=spec.d, u_limits=u_limits,
-                  y_limits=spec.y_limits, seed=seed, max_epochs=max_epochs, n_w=1,
-                  w_limits=(SPEED_LIMITS,), min_partial=spec.min_partial, input_sign=1.0,
-                  stride=spec.stride, held_input=spec.held_input)
+        raise UserError(f"identify {loop}: no {SCENARIOS[loop]} episodes in "
+                        f"{', '.join(sweeps)} (random-slip sweeps of it are needed)")
+    spec = LOOPS[loop]
+    u, y, w = wheel_records(episodes, params, estimator, loop)
+    ctl = NarmaL2(n_y=spec.n_y, n_u=spec.n_u, hidden=spec.hidden, d=spec.d,
+                  u_limits=U_LIMITS[loop], y_limits=spec.y_limits, seed=seed,
+                  max_epochs=max_epochs, n_w=1, w_limits=(SPEED_LIMITS,),
+                  min_partial=spec.min_partial, input_sign=1.0, stride=spec.stride,
+                  held_input=spec.held_input)
     ctl.fit(u, y, w)
     speeds = np.concatenate([np.ravel(x) for x in w])
     ctl.record.update({"speed_range_mps": [float(speeds.min()), float(speeds.max())],
                        "loop": loop, "vehicle": vehicle, "car": estimators.car_of(params),
-                       "feedback": "gyro yaw rate" if loop == "yaw" else estimator,
+                       "feedback": estimator, "plant": PLANTS[loop],
+                       "output": "slip velocity, m/s",
+                       "input": f"{'brake' if loop == 'braking' else 'drive'} torque per "
+                                "R Fz_hat",
+                       "identification": scores(ctl, u, y, w),
                        "sweeps": [{"sweep": str(s), "manifest_sha256":
                                    datasets.manifest_sha256(s)} for s in sweeps]})
     return ctl
 
 
 def identify_all(sweeps: list[str], out_dir, vehicle: str = "seed000",
-                 estimator: str = "narx-slip", seed: int = 0, loops=tuple(LOOPS)) -> dict:
+                 estimator: str = DEFAULT_ESTIMATOR, seed: int = 0,
+                 loops=tuple(LOOPS)) -> dict:
     """Identify every loop and write ``out_dir/LOOP/`` model directories; returns a record
     per loop (validation R and MSE, epochs)."""
     out = {}
@@ -148,6 +188,7 @@ def identify_all(sweeps: list[str], out_dir, vehicle: str = "seed000",
         ctl = identify(sweeps, loop, vehicle, estimator, seed)
         ctl.save(Path(out_dir) / loop)
         out[loop] = {k: ctl.record[k] for k in ("val_r", "val_mse_plant", "test_r2", "epochs",
-                                                "best_epoch", "samples", "stop_reason")}
+                                                "best_epoch", "samples", "stop_reason",
+                                                "identification")}
     atomic.write(Path(out_dir) / "identification.json", lambda p: jsonio.write(p, out, indent=1))
     return out

@@ -89,20 +89,23 @@ def write(out: Path, tables: dict, histories: dict, configs) -> None:
              f"{', quick grid' if tables['quick'] else ''})", "",
              "Reproduce: `mjslip experiment slip-control --out DIR"
              f"{' --quick' if tables['quick'] else ''} --vehicle {tables['vehicle']}`.", "",
-             "## Identification (on the estimator's slip ratios; yaw on the gyro)", "",
-             "| loop | d | n_y | n_u | hidden | validation R | validation MSE (plant units) | "
-             "epochs (best) | samples |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "## Identification (on the estimator's slip ratios, validation split)", "",
+             "| loop | d | n_y | n_u | hidden | one-step error (slip ratio) | R, levels | "
+             "R, increments | one-step error by speed, m/s | epochs (best) | samples |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for loop, r in tables["identification"].items():
+        s = r["identification"]
+        bands = ", ".join(f"{k}: {v:.4f}" for k, v in s["one_step_rms_by_speed_mps"].items())
         lines.append(f"| {loop} | {r['d']} | {r['n_y']} | {r['n_u']} | {r['hidden']} | "
-                     f"{r['val_r']:.4f} | {r['val_mse_plant']:.3g} | {r['epochs']} "
-                     f"({r['best_epoch']}) | {r['samples']} |")
+                     f"{s['one_step_rms']:.4f} | {s['r_levels']:.4f} | "
+                     f"{s['r_increments']:.3f} | {bands} | {r['epochs']} ({r['best_epoch']}) "
+                     f"| {r['samples']} |")
     lines += ["", "Seed 000 reports R = 0.999 and a best validation MSE of 5.8e-10 (its units "
-              "and signals are not stated). Table 1 settings used: 6 hidden units, 2 delayed "
-              "plant outputs. Not used: its 1 delayed controller output (n_u follows each loop's "
-              "actuator: the brakes' dead time, the steering's extended horizon; README), its "
-              "input and output limits, replaced by "
-              "the car's (torque, steering angle, slip ratio); its 6 epochs and delayed "
-              "reference inputs belong to a model-reference controller and do not apply.", "",
+              "and signals are not stated). Here each loop is a wheel on its actuator (the "
+              "motor's drive torque, the modulator's brake torque, per R Fz_hat) to its slip "
+              "velocity, d = 1, 2 delayed plant outputs (its Table 1) and 1 delayed input; 8 hidden "
+              "units, not its 6; the errors are in slip-ratio units on the estimator's slip "
+              "ratios, whose own tick-to-tick noise grows as the car slows.", "",
               "## Closed loop (median [min, max] over seeds)", "",
               "| scenario | km/h | mu | controller | feedback | cones | passed | lost | peak "
               "abs beta, deg | max lateral dev, m | RMS slip error | max locked, s | time to "

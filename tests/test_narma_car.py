@@ -1,0 +1,82 @@
+"""NARMA-L2 braking on the modulator: its identification on random-slip stops, the law's
+refusals, and a stop on low friction with no wheel locked."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mjslip.cli import main
+from mjslip.controllers import narma_car
+from mjslip.controllers.narma_l2 import NarmaL2
+from mjslip.errors import UserError
+from mjslip.lab.slip_control import identify
+from mjslip.protocols.scenario import load
+from mjslip.runs import metrics, run
+from mjslip.runs.plan import make_plan
+
+
+def shipped_braking(vehicle="seed000") -> NarmaL2:
+    return NarmaL2.load(narma_car.model_dir(vehicle) / "braking")
+
+
+def test_a_braking_model_of_another_brake_path_or_structure_is_refused():
+    params = make_plan(load("straight-braking")).params
+    model = shipped_braking()
+    narma_car.BrakeLaw(model, params, 0.01)  # the shipped one is accepted
+    model.record["plant"] = "pedal"
+    with pytest.raises(UserError, match="identified on another actuator path \\('pedal'\\)"):
+        narma_car.BrakeLaw(model, params, 0.01)
+    model = shipped_braking()
+    model.d = 2
+    with pytest.raises(UserError, match="the law needs d=1"):
+        narma_car.BrakeLaw(model, params, 0.01)
+
+
+def assert_physical_gain(model, params):
+    """The one-tick response of the slip velocity to the brake torque: positive (more brake,
+    more negative slip velocity, u negative), below dt R^2 Fz0 / I (the torque alone; the
+    tyre's force rises within the tick and takes part of it back, more so at low speed,
+    where a unit of slip velocity is more slip), and growing with the speed."""
+    g0 = 0.01 * params.wheel_radius_m ** 2 * params.static_load_n.max() / params.spin_inertia_kgm2
+    gains = [float(model.f_g_batch(np.zeros((1, 2)), np.array([[-0.3]]), np.array([[v]]))[1][0])
+             for v in (5.0, 10.0, 20.0, 30.0)]
+    assert 0.0 < min(gains) and max(gains) < g0, (gains, g0)
+    assert gains[-1] > gains[0], gains
+
+
+def test_the_shipped_braking_models_are_identified_on_the_modulator_for_their_car():
+    from mjslip.estimators import car_of
+    for vehicle in ("seed000", "bmw320i"):
+        record = shipped_braking(vehicle).record
+        assert record["plant"] == "modulator"
+        assert record["car"] == car_of(identify.params_of(vehicle))
+        # The goal of 0.005 in slip-ratio units holds above 10 m/s (README).
+        bands = record["identification"]["one_step_rms_by_speed_mps"]
+        assert bands["10-20"] <= 0.005 and bands["20-40"] <= 0.005
+        assert_physical_gain(shipped_braking(vehicle), identify.params_of(vehicle))
+
+
+def test_braking_identified_on_a_small_random_slip_sweep(tmp_path):
+    sweep = tmp_path / "rs"
+    assert main(["sweep", "straight-braking", "--speeds", "80", "--mu", "0.45,1.0",
+                 "--controllers", "random-slip", "--set", "duration_s=30", "--out", str(sweep),
+                 "--quiet"]) == 0
+    ctl = identify.identify([str(sweep)], "braking", max_epochs=40)
+    scores = ctl.record["identification"]
+    assert ctl.record["plant"] == "modulator" and ctl.d == 1
+    # Above 10 m/s the one-step error is within the goal; below, the estimate's own
+    # tick-to-tick noise is larger than it (0.024 at 2-5 m/s).
+    assert scores["one_step_rms_by_speed_mps"]["20-40"] <= 0.005
+    assert scores["one_step_rms_by_speed_mps"]["10-20"] <= 0.006
+    assert_physical_gain(ctl, identify.params_of("seed000"))
+
+
+def test_a_stop_from_60_kmh_on_mu_03_locks_no_wheel():
+    plan = make_plan(load("straight-braking", speed_kmh=60.0, mu=0.3), 0, "narma-l2")
+    log = run.simulate(plan).as_dict()
+    m = metrics.compute(log, plan)
+    assert log["vx_mps"][-1] < 0.1  # at rest
+    assert m["max_wheel_locked_s"] <= 0.1
+    # Within 15 % of v0^2 / (2 mu g) (the README's table: about +11 %).
+    assert 0.0 < m["stopping_distance_over_ideal"] < 0.15
