@@ -1,12 +1,14 @@
-"""``random-hold``: the identification inputs of the NARMA-L2 car loops (Hagan, Demuth and De
-Jesus 2002: random levels between the plant's input limits, each held for a random time).
+"""``random-hold``: random-hold excitation of the whole car (Hagan, Demuth and De Jesus 2002:
+random levels between the plant's input limits, each held for a random time), the training
+data of the learned estimators (``narx-slip``'s ``random-excitation`` sweeps). The NARMA-L2
+slip loops are identified on ``random-slip`` instead, on their actuators' torques.
 
 An episode has three phases after one second of straight running at the scenario's speed:
 
-1. steering (``yaw`` loop): the road-wheel angle jumps between random levels held 0.1-0.8 s,
+1. steering: the road-wheel angle jumps between random levels held 0.1-0.8 s,
    within +-``steer_for_ay(0.8 mu g)`` (a steady-state lateral acceleration of 0.8 mu g by the
    linear single-track model, at most 0.1 rad), while the speed hold keeps the speed;
-2. wheel torques (``slip`` loops), the heading held by a driver's steering (a PD law on the
+2. wheel torques, the heading held by a driver's steering (a PD law on the
    INS heading and the gyro; unequal brakes on a low-friction surface would spin the car
    otherwise): blocks of 0.5 s alternate braking (every
    wheel its own random brake torque) and traction (every driven wheel its own random drive
@@ -15,14 +17,14 @@ An episode has three phases after one second of straight running at the scenario
    or spin, and a locked wheel stays locked until its brake torque drops below what the
    sliding tyre gives back, so lower levels must come too; far below it the slip ratio
    barely moves), held 0.02-0.15 s each. Tried: 0-1.5 held 0.02-0.4 s (most of the braking
-   data a locked wheel) and 0-1.3 held 0.02-0.1 s (the traction loop identified on it held
+   data a locked wheel) and 0-1.3 held 0.02-0.1 s (a traction loop identified on it held
    the slip ratio twice as badly as on 0.4-1.4);
 3. from below 3 m/s until back at 90 % of the entry speed, the speed hold alone.
 
 The excitation is seeded by the run's seed and scaled by the surface's nominal friction
 (``road.mu``: the test engineer knows the surface). It reads sensors only. The logged
 ``torque_cmd_*`` and ``steer_cmd_rad`` columns are the plant inputs, the estimator's
-``slip_ratio_hat_*`` and the gyro's yaw rate the plant outputs (``mjslip.lab.slip_control``).
+``slip_ratio_hat_*`` and the gyro's yaw rate the plant outputs.
 """
 
 from __future__ import annotations
@@ -56,8 +58,9 @@ def steer_for_ay(params, understeer: float, ay_mps2: float, v_mps: float) -> flo
 @register
 class RandomHold:
     name = "random-hold"
-    description = ("identification inputs for NARMA-L2: random-hold steering, then random-hold "
-                   "brake and drive torques per wheel, around the scenario's speed")
+    description = ("random-hold excitation (the learned estimators' training data): random-hold "
+                   "steering, then random-hold brake and drive torques per wheel, around the "
+                   "scenario's speed")
     oracle = False
 
     def __init__(self, plan, seed: int = 0):
