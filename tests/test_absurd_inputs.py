@@ -1,5 +1,5 @@
 """Physically absurd cars, programmes the car cannot follow and unknown columns are refused
-with the rule they break and the key to change (issue 12, item 7)."""
+with the rule they break and the key to change."""
 
 from __future__ import annotations
 

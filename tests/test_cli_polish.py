@@ -1,4 +1,4 @@
-"""What a new user meets at the command line (issue 13, item 6): help on every option, the
+"""What a new user meets at the command line: help on every option, the
 nearest valid name for a mistyped one, every ``--set car.*`` key in ``mjslip car``, a
 scenario printed as documented TOML, a closed pipe."""
 

@@ -1,4 +1,4 @@
-"""``mjslip sweep --engine ray`` (issue 14): a local Ray instance on loopback only gives the
+"""``mjslip sweep --engine ray``: a local Ray instance on loopback only gives the
 local engine's files byte for byte, survives a killed Ray worker with every episode once,
 and without Ray installed is a one-line error naming the extra."""
 

@@ -1,4 +1,4 @@
-"""Playback of a saved run (issue 13, item 5): ``mjslip render RUN_DIR`` draws the recorded
+"""Playback of a saved run: ``mjslip render RUN_DIR`` draws the recorded
 run, not a new simulation: every frame is the live video's frame of the same run, pixel for
 pixel, and the car's pose at every row is the logged one."""
 

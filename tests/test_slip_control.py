@@ -177,7 +177,7 @@ def test_quick_experiment_writes_every_table_and_figure(tmp_path):
     assert configs == {("driver", "estimated"), ("abs-rules", "estimated"),
                        ("esc-rules", "estimated"), ("pid", "estimated"), ("narma-l2", "estimated"),
                        ("pid", "oracle"), ("narma-l2", "oracle")}
-    # Every goal of the issue is judged, met or not, with the value it was judged on.
+    # Every goal is judged, met or not, with the value it was judged on.
     goals = [g["goal"] for g in tables["goals"]]
     assert sum("identification" in g for g in goals) == 2
     assert any("straight-accel-low-mu" in g for g in goals)

@@ -1,4 +1,4 @@
-"""Episode identity covers every parameter (issue 12, item 5): vehicle, noise, controller and
+"""Episode identity covers every parameter: vehicle, noise, controller and
 estimator are grid axes of ``mjslip sweep``, each value its own episode id, so a resume never
 confuses two episodes."""
 

@@ -1,5 +1,5 @@
 """A sweep's manifest lost, truncated or hand-damaged, then rebuilt from the episode files
-with nothing lost (issue 12, item 3); a sweep killed before its first manifest write; two
+with nothing lost; a sweep killed before its first manifest write; two
 sweeps on one directory with and without the lock file.
 
 Each case damages a copy of one real sweep (straight, 1 s episodes) the way a user or a

@@ -1,5 +1,5 @@
 """``mjslip table DIR`` and ``mjslip.data.table``: one row per episode with the manifest's
-values, and a pivot by scenario x speed x mu (issue 13, item 4)."""
+values, and a pivot by scenario x speed x mu."""
 
 from __future__ import annotations
 

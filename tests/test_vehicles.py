@@ -3,7 +3,7 @@
 The expected numbers are CommonRoad's published parameters (vehicle 2) and
 the Magic Formula's closed forms (its peak is D, its slope at zero slip is
 B C D = K) or combined-slip weights computed by an independent script from
-CommonRoad's own tyre code (the research notes of this issue).
+CommonRoad's own tyre code (a throwaway script, not in the repository).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ lane offset 3.5 m between centres; the offset and lengths are marked
 section; cones_hit recounted from the log; passed consistent; speed held.
 
 Grid and expected verdicts: passed at 60 and 80 km/h on mu 1.0 and 0.8 (at 80 km/h the
-optimised path asks 0.37 g; issue 10's goal), and up to 88 km/h on mu 1 (``mjslip limit``),
+optimised path asks 0.37 g; the course's goal), and up to 88 km/h on mu 1 (``mjslip limit``),
 failed at 89 km/h (one cone).
 """
 

@@ -12,7 +12,7 @@ classical baselines.
    estimator's slip ratios, and ``pid`` and ``narma-l2`` again on the truth
    (``--estimator oracle``), over seeds; one row per run in ``tables.json``, medians with
    their spread in ``report.md``.
-4. The issue's goals, each with its verdict.
+4. The slip loops' goals, each with its verdict.
 
 Runs execute in ``workers`` processes; each prints a progress line on stderr. A run whose
 simulation diverges (the car left the road) is a row with its error and ``lost_control``
