@@ -51,7 +51,7 @@ def load_loops(directory: Path, params) -> dict[str, NarmaL2]:
     from mjslip.estimators import car_of  # the record the estimators' model directories keep
 
     loops = {}
-    for loop in SLIP_LOOPS + ("yaw",):
+    for loop in SLIP_LOOPS:
         if (directory / loop).is_dir():
             model = NarmaL2.load(directory / loop)
             trained_for = model.record.get("car")
@@ -293,19 +293,18 @@ class NarmaL2Car:
                 intervene = braking & (brake_nm < master)
             else:
                 self.braking.reset()
-        yaw = None
+        pumped = np.zeros(4, bool)  # the stability law's wheel, where braking does not act
         if self.stability is not None:
             # The reference reads the measured road-wheel angle (this controller never steers).
             yaw = self.stability.step(readings, estimates, readings["sensor_steer_rad"], master,
                                       wheel_brake)
-            yaw = yaw if (yaw.intervene & ~intervene).any() else None
-        if yaw is None:
-            if not intervene.any():
-                return steer, torque
-            return steer, torque, car_loops.brake_command(brake_nm, intervene, readings)
-        # The stability law's wheel, where the braking loop does not control it, by the pump.
+            pumped = yaw.intervene & ~intervene
+        if not (intervene | pumped).any():
+            return steer, torque
         command = car_loops.brake_command(brake_nm, intervene, readings)
-        on = yaw.intervene & ~intervene
-        pumped = BrakeCommand.toward(np.where(on, yaw.brake_nm, np.nan), wheel_brake, active=True)
-        return steer, torque, BrakeCommand(np.where(on, pumped.state, command.state),
-                                           np.where(on, pumped.stop_nm, command.stop_nm))
+        if pumped.any():
+            pump = BrakeCommand.toward(np.where(pumped, yaw.brake_nm, np.nan), wheel_brake,
+                                       active=True)
+            command = BrakeCommand(np.where(pumped, pump.state, command.state),
+                                   np.where(pumped, pump.stop_nm, command.stop_nm))
+        return steer, torque, command

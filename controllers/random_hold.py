@@ -55,6 +55,12 @@ def steer_for_ay(params, understeer: float, ay_mps2: float, v_mps: float) -> flo
     return float((params.wheelbase_m + understeer * v2) * ay_mps2 / v2)
 
 
+def hold_heading(heading: float, yaw_rad: float, yaw_rate_radps: float) -> float:
+    """A driver's steering (rad) that holds a heading: PD on the INS heading and the gyro."""
+    error = np.arctan2(np.sin(heading - yaw_rad), np.cos(heading - yaw_rad))
+    return float(np.clip(0.5 * error - 0.1 * yaw_rate_radps, -0.1, 0.1))
+
+
 @register
 class RandomHold:
     name = "random-hold"
@@ -90,11 +96,9 @@ class RandomHold:
         self.recovering = False
 
     def _hold_heading(self, readings) -> float:
-        yaw = readings["ins_yaw_rad"]
         if self.heading is None:
-            self.heading = yaw
-        error = np.arctan2(np.sin(self.heading - yaw), np.cos(self.heading - yaw))
-        return float(np.clip(0.5 * error - 0.1 * readings["imu_yaw_rate_radps"], -0.1, 0.1))
+            self.heading = readings["ins_yaw_rad"]
+        return hold_heading(self.heading, readings["ins_yaw_rad"], readings["imu_yaw_rate_radps"])
 
     def act(self, t_s, readings, estimates):
         v = readings["sensor_vx_mps"]

@@ -31,6 +31,7 @@ import numpy as np
 from mjslip.controllers import car_loops, register
 from mjslip.controllers.driver import Driver
 from mjslip.controllers.narma_l2 import random_hold_inputs
+from mjslip.controllers.random_hold import hold_heading
 from mjslip.vehicle.brakes import BRAKING_MASTER_NM
 from mjslip.vehicle.params import FRONT
 
@@ -38,12 +39,6 @@ LEVELS = (0.0, 1.3)
 REAR_LEVEL_MAX = 0.8
 HOLD_S = (0.02, 0.15)
 MIN_SPEED_MPS = 0.5
-
-
-def hold_heading(heading: float, yaw_rad: float, yaw_rate_radps: float) -> float:
-    """A driver's steering (rad) that holds a heading: PD on the INS heading and the gyro."""
-    error = np.arctan2(np.sin(heading - yaw_rad), np.cos(heading - yaw_rad))
-    return float(np.clip(0.5 * error - 0.1 * yaw_rate_radps, -0.1, 0.1))
 
 
 @register

@@ -97,6 +97,11 @@ class PeakSlip:
         return _loads(self.fz0, self._per_ax, self._per_ay, self._min_load, float(ax_mps2),
                       float(ay_mps2))
 
+    def estimated_loads_over(self, ax_mps2: np.ndarray, ay_mps2: np.ndarray) -> np.ndarray:
+        """``estimated_loads`` over a log: (ticks, 4), N."""
+        ax, ay = (np.asarray(a, dtype=np.float64)[:, None] for a in (ax_mps2, ay_mps2))
+        return np.maximum(self.fz0 + self._per_ax * ax + self._per_ay * ay, self._min_load)
+
     def load_coefficients(self) -> tuple:
         """(fz0, per_ax, per_ay, min_load): load = max(fz0 + per_ax ax + per_ay ay, min_load),
         per wheel, for a compiled caller of ``_loads``."""

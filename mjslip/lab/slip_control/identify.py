@@ -87,10 +87,8 @@ def wheel_records(episodes, params, estimator: str, loop: str) -> tuple[list, li
         if est is None:
             est = estimators.make(estimator, EstimatorContext(params, float(t[1] - t[0])))
         slip = est.predict(inputs_of(ep.columns, est.inputs))
-        fz0, per_ax, per_ay, min_load = peak.load_coefficients()  # estimated_loads, per tick
-        loads = np.maximum(fz0 + np.outer(ep["imu_ax_mps2"], per_ax)
-                           + np.outer(ep["imu_ay_mps2"], per_ay), min_load)
-        grip = params.wheel_radius_m * loads
+        grip = params.wheel_radius_m * peak.estimated_loads_over(ep["imu_ax_mps2"],
+                                                                 ep["imu_ay_mps2"])
         moving = (vx > WHEEL_MIN_SPEED_MPS) & np.r_[vx[1:] > WHEEL_MIN_SPEED_MPS, False]
         for i, w in enumerate(WHEELS):
             braked = ep[f"brake_master_torque_{w}_nm"] > BRAKING_MASTER_NM
