@@ -80,3 +80,26 @@ def test_a_stop_from_60_kmh_on_mu_03_locks_no_wheel():
     assert m["max_wheel_locked_s"] <= 0.1
     # Within 15 % of v0^2 / (2 mu g) (the README's table: about +11 %).
     assert 0.0 < m["stopping_distance_over_ideal"] < 0.15
+
+
+def test_identifying_one_loop_keeps_the_other_loops_record(tmp_path):
+    """The README identifies each loop from its own sweep, one command at a time, into one
+    directory: its identification.json keeps the loop not identified now, word for word;
+    a damaged one is refused in one line before anything is written over it."""
+    import json
+    sweep = tmp_path / "rs"
+    assert main(["sweep", "straight-braking", "--speeds", "80", "--mu", "0.45",
+                 "--controllers", "random-slip", "--set", "duration_s=30", "--out", str(sweep),
+                 "--quiet"]) == 0
+    out = tmp_path / "models"
+    out.mkdir()
+    traction = {"val_r": 0.5, "epochs": 3, "identification": {"one_step_rms": 0.01}}
+    (out / "identification.json").write_text(json.dumps({"traction": traction}))
+    identify.identify_all([str(sweep)], out, loops=("braking",), max_epochs=5)
+    record = json.loads((out / "identification.json").read_text())
+    assert list(record) == ["traction", "braking"]
+    assert record["traction"] == traction
+    assert record["braking"]["identification"]["one_step_rms"] > 0.0
+    (out / "identification.json").write_text("{not json")
+    with pytest.raises(UserError, match="identification.json: not valid JSON"):
+        identify.identify_all([str(sweep)], out, loops=("braking",), max_epochs=5)

@@ -16,6 +16,7 @@ slip-ratio units, R on the levels and on the increments, on the validation split
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +116,7 @@ def wheel_records(episodes, params, estimator: str, loop: str) -> tuple[list, li
 
 
 def slip_velocity(slip_ratio, vx):
-    """The braking loop's output: kappa max(vx, SLIP_SPEED_FLOOR_MPS), m/s."""
+    """The slip loops' output: kappa max(vx, SLIP_SPEED_FLOOR_MPS), m/s."""
     return np.asarray(slip_ratio) * np.maximum(vx, SLIP_SPEED_FLOOR_MPS)
 
 
@@ -178,15 +179,32 @@ def identify(sweeps: list[str], loop: str, vehicle: str = "seed000",
 
 def identify_all(sweeps: list[str], out_dir, vehicle: str = "seed000",
                  estimator: str = DEFAULT_ESTIMATOR, seed: int = 0,
-                 loops=tuple(LOOPS)) -> dict:
-    """Identify every loop and write ``out_dir/LOOP/`` model directories; returns a record
-    per loop (validation R and MSE, epochs)."""
+                 loops=tuple(LOOPS), max_epochs: int = 300) -> dict:
+    """Identify the loops and write ``out_dir/LOOP/`` model directories and
+    ``out_dir/identification.json``, a record per loop in the directory (validation R and
+    MSE, epochs, the one-step scores): the loops identified now replace theirs, the others'
+    stay (each loop is identified from its own sweep, one command at a time). Returns the
+    records of the loops identified now."""
+    path = Path(out_dir) / "identification.json"
+    kept = {}
+    if path.is_file():
+        try:
+            kept = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise UserError(f"{path}: not valid JSON ({exc}); remove it to start it anew "
+                            "(the model directories beside it are kept)") from None
+        if not isinstance(kept, dict):
+            raise UserError(f"{path}: not an identification record (expected an object "
+                            "keyed by loop)")
     out = {}
     for loop in loops:
-        ctl = identify(sweeps, loop, vehicle, estimator, seed)
+        ctl = identify(sweeps, loop, vehicle, estimator, seed, max_epochs)
         ctl.save(Path(out_dir) / loop)
         out[loop] = {k: ctl.record[k] for k in ("val_r", "val_mse_plant", "test_r2", "epochs",
                                                 "best_epoch", "samples", "stop_reason",
                                                 "identification")}
-    atomic.write(Path(out_dir) / "identification.json", lambda p: jsonio.write(p, out, indent=1))
+    records = {loop: kept[loop] for loop in LOOPS if loop in kept and loop not in out}
+    records.update(out)
+    atomic.write(path, lambda p: jsonio.write(p, {k: records[k] for k in LOOPS if k in records},
+                                              indent=1))
     return out
