@@ -7,7 +7,8 @@ models are ``NarmaL2`` directories identified by ``mjslip controller identify``
 (``RunPlan.controller_models``). A loop with no identified model passes the driver's
 command.
 
-Both slip loops are ``WheelLaw``s: d = 1 on each wheel's slip velocity, the input the torque
+Both slip loops are ``WheelLaw``s: d ticks ahead on each wheel's slip velocity (d chosen by
+the closed loop, ``identify.choose_horizon``), the input the torque
 the wheel had over the tick (identified on that actuator: the model's record says
 ``plant: motor`` or ``modulator``; another is refused), a reference part of the way to the
 peak-slip target, the model's own prediction error as integral action:
@@ -24,6 +25,7 @@ the controller is built with ``counter_steer_rad_per_radps``, is returned apart 
 
 from __future__ import annotations
 
+import collections
 from pathlib import Path
 
 import numpy as np
@@ -59,19 +61,24 @@ def load_loops(directory: Path, params) -> dict[str, NarmaL2]:
 
 
 class WheelLaw:
-    """A slip loop on B wheels at once: a ``NarmaL2`` with d = 1 on the slip velocity.
+    """A slip loop on B wheels at once: a ``NarmaL2`` d ticks ahead on the slip velocity.
 
     Plant: each wheel's slip velocity y = kappa max(vx, 0.5) (m/s: its one-tick response to
     the wheel's torque has a gain near dt R / I at every speed, where the slip ratio's grows
     as 1 / vx), driven by u, the torque the wheel had over the tick per its estimated
     R Fz_hat (``SIGN`` times it: brake torque negative, drive torque positive);
-    phi = [y(k), y(k-1), u(k-1), vx], u(k-1) what the actuator gave over the last tick.
+    phi = [y(k), y(k-1), u(k-1), vx], u(k-1) what the actuator gave over the last tick;
+    y(k+d) = f + g u(k), d ticks ahead (identified in the plain form: the u(k+1) .. of the
+    data are the actuator's, close to u(k)); which d a loop runs is chosen by its closed loop
+    (``identify.choose_horizon``, d of 1 or 2).
 
     The law, per wheel: u(k) = (y_ref - f - e) / g, where
 
-    - y_ref = y + ``REFERENCE_SHARE`` (r - y): part of the way to the peak-slip target r a
-      tick (the plain one-tick demand is close to bang-bang through the actuator's rates);
-    - e is the model's one-step prediction error, low-passed with gain ``ERROR_GAIN`` a
+    - y_ref = y + (1 - (1 - ``REFERENCE_SHARE``)^d) (r - y): ``REFERENCE_SHARE`` of the way
+      to the peak-slip target r a tick (the plain one-tick demand is close to bang-bang
+      through the actuator's rates), compounded over the d ticks;
+    - e is the model's d-step prediction error (the prediction made d ticks ago, with the
+      mean of the inputs the wheel had since), low-passed with gain ``ERROR_GAIN`` a
       tick: near the tyre's peak the wheel moves more per N m than the smooth network
       says, and this term gives the law the integral action a fixed model lacks;
     - the torque rises at most ``STEP_GRIP`` R Fz_hat a tick from what the wheel has (about
@@ -106,11 +113,12 @@ class WheelLaw:
                             f"actuator path ({model.record.get('plant', 'the commands')!r}); "
                             f"identify it with `mjslip controller identify` on random-slip "
                             f"sweeps")
-        if model.d != 1 or model.n_u != 1 or model.n_w != 1:
-            raise UserError(f"narma-l2 {self.NAME}: the model has d={model.d}, "
-                            f"n_u={model.n_u}, n_w={model.n_w}; the law needs d=1, n_u=1 and "
-                            f"the speed as w")
+        if model.n_u != 1 or model.n_w != 1:
+            raise UserError(f"narma-l2 {self.NAME}: the model has n_u={model.n_u}, "
+                            f"n_w={model.n_w}; the law needs n_u=1 and the speed as w")
         self.model, self.peak, self.wheels = model, PeakSlip(params), wheels
+        share = self.REFERENCE_SHARE  # compounded over d ticks (exact at d = 1)
+        self.share = sum(share * (1.0 - share) ** i for i in range(model.d))
         self.radius = params.wheel_radius_m
         self.min_speed_mps = float(model.record.get("speed_range_mps", [0.0])[0])
         self.fall_grip = self.FALL_GRIP
@@ -118,7 +126,10 @@ class WheelLaw:
 
     def reset(self) -> None:
         self.y = np.zeros((len(self.wheels), self.model.n_y))
-        self.predicted = None  # last tick's f and g (the model's, without e)
+        # f and g (the model's, without e) of the last d ticks, and the inputs the wheel had
+        # over them; the oldest first.
+        self.predicted = collections.deque()
+        self.inputs = collections.deque(maxlen=self.model.d)
         self.error = np.zeros(len(self.wheels))
 
     def torque_nm(self, slip, target, readings, applied_nm) -> np.ndarray:
@@ -132,13 +143,15 @@ class WheelLaw:
         grip = self.radius * self.peak.estimated_loads(readings["imu_ax_mps2"],
                                                        readings["imu_ay_mps2"])[self.wheels]
         u_now = self.SIGN * applied_nm / grip
-        if self.predicted is not None:
-            f, g = self.predicted
-            self.error += self.ERROR_GAIN * (self.y[:, -1] - (f + g * u_now) - self.error)
+        self.inputs.append(u_now)
+        if len(self.predicted) == self.model.d:
+            f, g = self.predicted.popleft()
+            u_mean = sum(self.inputs) / self.model.d
+            self.error += self.ERROR_GAIN * (self.y[:, -1] - (f + g * u_mean) - self.error)
         f, g = self.model.f_g_batch(self.y, u_now[:, None], np.full((len(self.wheels), 1), vx))
-        self.predicted = (f, g)
+        self.predicted.append((f, g))
         y = self.y[:, -1]
-        reference = y + self.REFERENCE_SHARE * (target[self.wheels] * v - y)
+        reference = y + self.share * (target[self.wheels] * v - y)
         u = (reference - f - self.error) / g
         ulo, uhi = self.model.u_limits
         torque = self.SIGN * np.clip(u, ulo, uhi) * grip

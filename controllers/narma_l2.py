@@ -410,7 +410,8 @@ class NarmaL2:
         return float(min(max((float(r) - f) / g, lo), hi))
 
     # --- files -------------------------------------------------------------------------
-    def save(self, path) -> Path:
+    def save(self, path, replace: bool = False) -> Path:
+        """The model directory at ``path`` (``replace``: over a model directory there)."""
         self._trained()
         inputs = ([f"y(k-{i})" for i in range(self.n_y)]
                   + [f"u(k-{i + 1})" for i in range(self.n_u)]
@@ -421,7 +422,8 @@ class NarmaL2:
                                                "input_sign", "held_input", "sign")}
         meta = {"estimator": KIND, "inputs": inputs, "outputs": [f"y(k+{self.d})"],
                 "state": state, "training": self.record}
-        return model_dir.write(path, json.loads(json.dumps(meta)), {"params": self.params})
+        return model_dir.write(path, json.loads(json.dumps(meta)), {"params": self.params},
+                               replace=replace)
 
     @classmethod
     def load(cls, path) -> "NarmaL2":

@@ -10,22 +10,26 @@ response (``mjslip.lab.yaw_moment``: y(k+d) = f(phi) + g(phi) u(k), y the gyro's
 u the brake torque of the left wheels less the right ones, w = [vx, steer, mu_hat, rear])
 instead of a fixed gain:
 
-- oversteer (the yaw error or the phase plane past its gate): the outer front wheel, asked
-  for the torque that brings the yaw rate in d ticks to the deadband's edge,
-  turn r* = min(turn r_ref + deadband, turn r - phase excess) (the phase plane's excess is
+- oversteer (the yaw error or the phase plane past its gate): the outer front wheel, braked
+  toward the yaw rate at the deadband's edge, turn r* = min(turn r_ref + deadband, turn r - phase excess) (the phase plane's excess is
   in rad/s of beta_dot = ay / v - r: taking it off the yaw rate stops the sideslip growing);
   production ESC brings the error back inside its deadband, not to zero;
 - understeer: the inner rear wheel, r* = r_ref - turn (understeer deadband);
-- the model's input is inverted, u = (r* - f) / g, read as the chosen wheel's torque
+- the law asks the model for the yaw rate a tick on the way to r*, along the reference's
+  own lag (``REFERENCE_TIME_S``: r + (1 - exp(-dt / 0.15)) (r* - r)), not for r* itself: the
+  one-tick inverse of a yaw error is a demand the pump meets only at its build rate, up to
+  the grip bound, whatever the error's size (it braked 2-3 times esc-rules' impulse once
+  past a threshold in a lane change, and the car left the path);
+- the model's input is inverted, u = (r_next - f) / g, read as the chosen wheel's torque
   (u on a right wheel is minus its torque), bounded to 0 .. R mu_hat Fz_hat as esc-rules
   bounds it, and handed to the modulator as an active build
   (``BrakeCommand.toward(..., active=True)``). The modulator can build, hold, or let go to
   the master cylinder's (``BrakeCommand.toward``), not lower an active pressure part way,
   so a smaller request holds the wheel until it is below ``RELEASE_SHARE`` of what the
   wheel has, and then lets it go;
-- during the exit time (the errors back inside, not yet calm for ``EXIT_S``) the law keeps
-  its last mode and wheel and the model decides (it asks for nothing once the yaw rate will
-  stay inside the edge without brake);
+- with both errors back inside their thresholds it asks for nothing (the wheel goes back to
+  the master cylinder's), as esc-rules does; the gate's exit time only decides when the
+  intervention is over;
 - counter-steer, in oversteer only, ``counter_steer_rad_per_radps`` times the oversteer
   excess against the turn, at most ``COUNTER_STEER_MAX_RAD``: returned apart from the
   driver's steer (the controller's steer output stays the driver's command; 0 by default).
@@ -34,11 +38,11 @@ instead of a fixed gain:
   (``counter_steer_rad_per_radps``; a run by name builds them with 0, so today's runs do
   not counter-steer).
 
-d = 1: on the closed loop d = 1, 2 and 3 give the same FMVSS 126 figures (the series'
-worst ratios and displacement to the printed digit), and d = 10 or 20 no better ISO 3888-2
-runs: the pump's build rate (52 N m a tick on a front wheel) is below what any of these
-inverses asks once past a threshold, so the torque rises at that rate to the grip bound
-whatever d, and d = 1 has the smallest prediction error. The reference is read from the
+d = 1: with the one-tick goal r* itself (before the lag above), d = 1, 2 and 3 gave the
+same FMVSS 126 figures (the series' worst ratios and displacement to the printed digit),
+and d = 10 or 20 no better ISO 3888-2 runs: the pump's build rate (52 N m a tick on a front
+wheel) was below what any of these inverses asked once past a threshold, and d = 1 has the
+smallest prediction error. The reference is read from the
 steer passed in: ``reference_steer`` gives the measured road-wheel angle, as esc-rules reads
 it, while the gain is 0, and the driver's command (the steering-wheel angle an ECU reads)
 when the law counter-steers, since the measured angle would include the law's own.
@@ -145,15 +149,11 @@ class YawMomentLaw:
             self.u[0, :-1] = self.u[0, 1:]
             self.u[0, -1] = plant_input(wheel_nm)
         gate = self.gate(steer_rad, readings, estimates)
-        if gate is None or not gate.intervening:
-            self.mode = None
+        if gate is None or not gate.intervening or (gate.oversteer == 0
+                                                    and gate.understeer == 0):
+            self.mode = None  # inside every threshold: the wheel goes back to the driver's
             return NOTHING
-        if gate.oversteer > 0:
-            self.mode = "over"
-        elif gate.understeer > 0:
-            self.mode = "under"
-        if self.mode is None:
-            return NOTHING
+        self.mode = "over" if gate.oversteer > 0 else "under"
         turn = gate.turn
         if self.mode == "over":
             wheel = OUTER_FRONT[turn]
@@ -163,6 +163,8 @@ class YawMomentLaw:
             r_goal = gate.r_ref - turn * gate.understeer_deadband
         self.w[0] = (readings["sensor_vx_mps"], steer_rad, readings["sensor_mu"],
                      1.0 if self.mode == "under" else 0.0)
+        # Toward the edge along the reference's own lag, not in one tick (module doc).
+        r_goal = r + self.gate.ref_gain * (r_goal - r)
         u = float(self.model.control_batch(self.y, self.u, self.w, r_goal)[0])
         grip = self.peak.grip_nm(readings["sensor_mu"], readings["imu_ax_mps2"],
                                  readings["imu_ay_mps2"])[wheel]

@@ -82,10 +82,11 @@ def is_alive(pid: int) -> bool:
 
 
 def write(target: str | Path, fill: Callable[[Path], None], directory: bool = False,
-          durable: bool = True, suffix: str = "") -> Path:
+          durable: bool = True, suffix: str = "", replace: bool = False) -> Path:
     """Fill a temporary beside ``target`` and rename it into place (see the module doc).
 
-    For a directory target, an existing empty directory is replaced; the
+    For a directory target, an existing empty directory is replaced, and with ``replace``
+    one that is not (renamed aside, the new one renamed in, then the old removed); the
     caller checks beforehand that it may be.
     """
     target = Path(target)
@@ -105,9 +106,16 @@ def write(target: str | Path, fill: Callable[[Path], None], directory: bool = Fa
             for path in (sorted(p for p in tmp.rglob("*") if p.is_file()) if directory
                          else [tmp]):
                 fsync(path)
+        old = None
         if directory and target.exists():
-            target.rmdir()  # empty: checked by the caller
+            if replace:  # a temporary's name: a process killed here leaves it stale
+                old = Path(tempfile.mkdtemp(prefix=prefix, suffix=".tmp", dir=target.parent))
+                os.replace(target, old)
+            else:
+                target.rmdir()  # empty: checked by the caller
         os.replace(tmp, target)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         if directory:
             shutil.rmtree(tmp, ignore_errors=True)

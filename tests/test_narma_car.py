@@ -30,8 +30,8 @@ def test_a_braking_model_of_another_brake_path_or_structure_is_refused():
     with pytest.raises(UserError, match="identified on another actuator path \\('pedal'\\)"):
         narma_car.BrakeLaw(model, params, 0.01)
     model = shipped_braking()
-    model.d = 2
-    with pytest.raises(UserError, match="the law needs d=1"):
+    model.n_u = 2
+    with pytest.raises(UserError, match="the model has n_u=2, n_w=1; the law needs n_u=1"):
         narma_car.BrakeLaw(model, params, 0.01)
 
 
@@ -62,11 +62,12 @@ def test_the_plans_model_directory_is_the_one_the_controllers_load(tmp_path):
 
 
 def assert_physical_gain(model, params):
-    """The one-tick response of the slip velocity to the brake torque: positive (more brake,
-    more negative slip velocity, u negative), below dt R^2 Fz0 / I (the torque alone; the
+    """The d-tick response of the slip velocity to the brake torque: positive (more brake,
+    more negative slip velocity, u negative), below d dt R^2 Fz0 / I (the torque alone; the
     tyre's force rises within the tick and takes part of it back, more so at low speed,
     where a unit of slip velocity is more slip), and growing with the speed."""
-    g0 = 0.01 * params.wheel_radius_m ** 2 * params.static_load_n.max() / params.spin_inertia_kgm2
+    g0 = (model.d * 0.01 * params.wheel_radius_m ** 2 * params.static_load_n.max()
+          / params.spin_inertia_kgm2)
     gains = [float(model.f_g_batch(np.zeros((1, 2)), np.array([[-0.3]]), np.array([[v]]))[1][0])
              for v in (5.0, 10.0, 20.0, 30.0)]
     assert 0.0 < min(gains) and max(gains) < g0, (gains, g0)
@@ -79,9 +80,12 @@ def test_the_shipped_braking_models_are_identified_on_the_modulator_for_their_ca
         record = shipped_braking(vehicle).record
         assert record["plant"] == "modulator"
         assert record["car"] == car_of(identify.params_of(vehicle))
-        # The goal of 0.005 in slip-ratio units holds above 10 m/s (docs/control.md).
+        # The goal of 0.005 in slip-ratio units holds above 20 m/s, and at 10-20 m/s on a
+        # one-tick model; the bmw320i's two-tick one (chosen by its closed loop) misses it
+        # there, 0.0055 (docs/control.md).
         bands = record["identification"]["one_step_rms_by_speed_mps"]
-        assert bands["10-20"] <= 0.005 and bands["20-40"] <= 0.005
+        assert bands["20-40"] <= 0.005
+        assert bands["10-20"] <= (0.005 if shipped_braking(vehicle).d == 1 else 0.006), bands
         assert_physical_gain(shipped_braking(vehicle), identify.params_of(vehicle))
 
 
@@ -100,14 +104,17 @@ def test_braking_identified_on_a_small_random_slip_sweep(tmp_path):
     assert_physical_gain(ctl, identify.params_of("seed000"))
 
 
-def test_a_stop_from_60_kmh_on_mu_03_locks_no_wheel():
-    plan = make_plan(load("straight-braking", speed_kmh=60.0, mu=0.3), 0, "narma-l2")
+@pytest.mark.parametrize("vehicle", ["seed000", "bmw320i"])
+def test_a_stop_from_60_kmh_on_mu_03_locks_no_wheel(vehicle):
+    plan = make_plan(load("straight-braking", speed_kmh=60.0, mu=0.3, vehicle=vehicle), 0,
+                     "narma-l2")
     log = run.simulate(plan).as_dict()
     m = metrics.compute(log, plan)
     assert log["vx_mps"][-1] < 0.1  # at rest
     assert m["max_wheel_locked_s"] <= 0.1
-    # Within 15 % of v0^2 / (2 mu g) (docs/control.md's table: about +11 %).
-    assert 0.0 < m["stopping_distance_over_ideal"] < 0.15
+    # Within 15 % of v0^2 / (2 mu g) (docs/control.md's table: seed000 about +9 %, the
+    # bmw320i, whose tyre's peak is above mu, a few % short of it).
+    assert -0.15 < m["stopping_distance_over_ideal"] < 0.15
 
 
 def test_the_brake_law_falls_as_it_rises_in_its_range_and_dumps_past_it():
@@ -142,15 +149,56 @@ def test_the_tuning_protocols_of_the_slip_controllers():
     assert {"brake_fall_grip": 0.05, "traction_fall_grip": 0.2} in grid and len(grid) == 8
 
 
-def test_identifying_one_loop_keeps_the_other_loops_record(tmp_path):
+@pytest.fixture(scope="module")
+def stops_sweep(tmp_path_factory):
+    """random-slip stops from 80 km/h on mu 0.45: a small braking identification sweep."""
+    sweep = tmp_path_factory.mktemp("rs") / "rs"
+    assert main(["sweep", "straight-braking", "--speeds", "80", "--mu", "0.45",
+                 "--controllers", "random-slip", "--set", "duration_s=30", "--out", str(sweep),
+                 "--quiet"]) == 0
+    return sweep
+
+
+def test_the_closed_loop_chooses_the_horizon_and_the_chosen_model_is_the_one_scored(
+        stops_sweep, tmp_path, capsys):
+    """Identified at d = 1 and 2, the braking loop keeps the d whose closed loop (one stop from
+    60 km/h on mu 0.6, the tuning road) stopped shorter within the lock limit; the model
+    written is the one scored: the same protocol on it gives the chosen row's figures."""
+    from mjslip.lab.slip_control import tune
+    how = tune.Protocol((60.0,), (0,), 0.1)
+    ctl = identify.choose_horizon([str(stops_sweep)], "braking", tmp_path, max_epochs=20,
+                                  protocol=how)
+    rows = ctl.record["horizon_choice"]
+    assert [r["d"] for r in rows] == [1, 2]
+    assert all(-0.2 < r["stopping_distance_over_ideal"] < 0.5 for r in rows)
+    within = [r for r in rows if r["objective"] is not None]
+    best = (min(within, key=lambda r: r["objective"]) if within
+            else min(rows, key=lambda r: r["max_wheel_locked_s"]))
+    assert ctl.d == best["d"]
+    out = tmp_path / "narma-l2-seed000"
+    ctl.save(out / "braking")
+    again = tune.score("narma-l2", {}, models=tmp_path, how=how, parts=("braking",))
+    assert again["stopping_distance_over_ideal"] == best["stopping_distance_over_ideal"]
+    assert again["max_wheel_locked_s"] == best["max_wheel_locked_s"]
+
+
+def test_the_shipped_slip_loops_run_the_horizon_their_closed_loop_chose():
+    for vehicle in ("seed000", "bmw320i"):
+        for loop in ("traction", "braking"):
+            model = NarmaL2.load(vehicle_dir(vehicle) / loop)
+            rows = model.record["horizon_choice"]
+            assert sorted(r["d"] for r in rows) == list(identify.HORIZONS)
+            within = [r for r in rows if r["objective"] is not None]
+            assert within, (vehicle, loop)  # some horizon keeps every wheel within 0.1 s
+            assert model.d == min(within, key=lambda r: r["objective"])["d"], (vehicle, loop)
+
+
+def test_identifying_one_loop_keeps_the_other_loops_record(stops_sweep, tmp_path):
     """docs/control.md identifies each loop from its own sweep, one command at a time, into one
     directory: its identification.json keeps the loop not identified now, word for word;
     a damaged one is refused in one line before anything is written over it."""
     import json
-    sweep = tmp_path / "rs"
-    assert main(["sweep", "straight-braking", "--speeds", "80", "--mu", "0.45",
-                 "--controllers", "random-slip", "--set", "duration_s=30", "--out", str(sweep),
-                 "--quiet"]) == 0
+    sweep = stops_sweep
     out = tmp_path / "models"
     out.mkdir()
     traction = {"val_r": 0.5, "epochs": 3, "identification": {"one_step_rms": 0.01}}

@@ -91,12 +91,15 @@ def test_no_counter_steer_inside_the_deadband_or_in_understeer():
     law = _law(1.0)
     assert _first_tick(law, 0.5 * DEADBAND_RADPS).steer_assist_rad == 0.0
     # understeer: the reference settles toward v delta / l (0.37 rad/s) while the car yaws at
-    # 0.05 rad/s; the law brakes the inner rear wheel and does not steer
+    # 0.05 rad/s; the law is in understeer, may brake only the inner rear wheel (where the
+    # model says the car will not yaw up along the reference's lag by itself; here it says
+    # it will), and does not steer
     readings = {"sensor_vx_mps": 22.2, "imu_yaw_rate_radps": 0.05, "sensor_mu": 1.0,
                 "imu_ax_mps2": 0.0, "imu_ay_mps2": 1.1, "sensor_steer_rad": 0.05}
     law.reset()
     commands = [law.step(readings, {}, 0.05, np.zeros(4), np.zeros(4)) for _ in range(100)]
-    assert law.mode == "under" and commands[-1].intervene[2]
+    assert law.mode == "under"
+    assert not any(c.intervene[[0, 1, 3]].any() for c in commands)
     assert all(c.steer_assist_rad == 0.0 for c in commands)
 
 

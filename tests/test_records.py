@@ -100,3 +100,23 @@ def test_writing_a_model_with_metadata_the_record_lacks_is_a_programming_error(t
         model_dir.write(tmp_path / "m", {"estimator": "mlp", "inputs": [], "outputs": [],
                                          "epochs": 3}, {"w": np.ones(1)})
     assert not (tmp_path / "m").exists()
+
+
+def test_a_model_directory_is_replaced_only_when_asked_and_only_over_a_model(tmp_path):
+    """Written over: refused by default; with ``replace`` the new weights are there whole and
+    no temporary is left; a directory that is not a model is refused either way, untouched."""
+    import numpy as np
+    meta = {"estimator": "mlp", "inputs": ["a"], "outputs": ["b"]}
+    path = model_dir.write(tmp_path / "m", meta, {"w": np.ones(2)})
+    with pytest.raises(UserError, match="m: exists and is not an empty directory; a model"):
+        model_dir.write(path, meta, {"w": np.zeros(2)})
+    model_dir.write(path, meta, {"w": np.full(3, 2.0)}, replace=True)
+    np.testing.assert_array_equal(model_dir.read(path)[1]["w"], [2.0, 2.0, 2.0])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m"]
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "a.txt").write_text("kept")
+    with pytest.raises(UserError, match="notes: exists and is not an empty directory nor a "
+                                        "model directory"):
+        model_dir.write(other, meta, {"w": np.ones(2)}, replace=True)
+    assert (other / "a.txt").read_text() == "kept"

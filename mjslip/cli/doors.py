@@ -73,8 +73,11 @@ def _identify(args) -> dict:
         raise UserError("controller identify: --out DIR is required")
     if args.name == "narma-esc":  # the yaw-moment model from random-yaw sweeps
         from mjslip.lab import yaw_moment
+        horizon = args.horizon or [1]
+        if len(horizon) != 1:
+            raise UserError(f"--horizon {','.join(map(str, horizon))}: narma-esc takes one d")
         return yaw_moment.identify_to(args.out, args.inputs, args.vehicle or "seed000",
-                                      args.horizon, args.seed, args.validate or [])
+                                      horizon[0], args.seed, args.validate or [])
     if args.name != "narma-l2":
         raise UserError(f"controller identify {args.name}: only narma-l2 and narma-esc "
                         "are identified (pid is tuned by hand: controllers/pid.py)")
@@ -84,12 +87,25 @@ def _identify(args) -> dict:
         raise UserError(f"--loops: unknown {', '.join(unknown)}; allowed: "
                         f"{', '.join(identify.LOOPS)}")
     return identify.identify_all(args.inputs, args.out, args.vehicle or "seed000",
-                                 args.estimator or DEFAULT_ESTIMATOR, args.seed, args.loops)
+                                 args.estimator or DEFAULT_ESTIMATOR, args.seed, args.loops,
+                                 horizons=tuple(args.horizon or identify.HORIZONS))
+
+
+def _loop_lines(loop: str, r: dict) -> list[str]:
+    """A slip loop's identification, and each horizon its closed loop scored."""
+    lines = [f"{loop:9s} d={r['d']}: validation R {r['val_r']:.5f}, MSE "
+             f"{r['val_mse_plant']:.3g}, {r['samples']} samples, best epoch "
+             f"{r['best_epoch']} of {r['epochs']}"]
+    for h in r.get("horizon_choice", []):
+        objective = "over the lock limit" if h["objective"] is None else f"{h['objective']:.4f}"
+        lines.append(f"{'':9s} closed loop at d={h['d']}: objective {objective}, longest "
+                     f"lock {h['max_wheel_locked_s']:g} s")
+    return lines
 
 
 def controller_text(result: dict, args) -> str:
     if args.action == "identify" and args.name == "narma-esc":
-        lines = [f"yaw-moment d={args.horizon}: split validation R {result['val_r']:.5f}, "
+        lines = [f"yaw-moment d={(args.horizon or [1])[0]}: split validation R {result['val_r']:.5f}, "
                  f"{result['samples']} samples, best epoch {result['best_epoch']} of "
                  f"{result['epochs']}"]
         if args.validate:
@@ -99,9 +115,7 @@ def controller_text(result: dict, args) -> str:
                          f"R increments {v['r_increments']:.4f} ({v['samples']} samples)")
         return "\n".join(lines + [f"wrote {args.out}"])
     if args.action == "identify":
-        return "\n".join([f"{loop:9s} validation R {r['val_r']:.5f}, MSE "
-                          f"{r['val_mse_plant']:.3g}, {r['samples']} samples, best epoch "
-                          f"{r['best_epoch']} of {r['epochs']}" for loop, r in result.items()]
+        return "\n".join([line for loop, r in result.items() for line in _loop_lines(loop, r)]
                          + [f"wrote {args.out}"])
     from mjslip.lab.slip_control import evaluate
     cols = evaluate.COLUMNS
@@ -167,8 +181,11 @@ def add_parsers(sub) -> None:
                                        "the run's estimator (default: the controller's own)")
     options.scenario_axes(p, speeds="--speed")
     options.seed(p, "identify: split and initial weights")
-    p.add_argument("--horizon", type=options.integer(1), default=1, metavar="D",
-                   help="identify narma-esc: the model's d (ticks ahead; default 1)")
+    p.add_argument("--horizon", type=options.integer_list(1, 8, "horizons"),
+                   action=options.Flatten, metavar="D[,D...]",
+                   help="identify: the model's d, ticks ahead (narma-esc: one, default 1); "
+                        "narma-l2: each loop is identified at each d and the one its closed "
+                        "loop scores best on its tuning protocol is kept (default 1,2)")
     options.add_list(p, "--validate", metavar="SWEEP,...",
                      help="identify narma-esc: sweeps to score the model on (d-step RMS error, "
                           "R on levels and increments)")

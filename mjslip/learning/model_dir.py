@@ -61,8 +61,10 @@ def is_model_dir(path: str | Path) -> bool:
     return (Path(path) / META).is_file()
 
 
-def write(out_dir: str | Path, meta: dict, arrays: dict[str, np.ndarray]) -> Path:
-    """Write a model directory (``meta`` without the schema and checksum fields)."""
+def write(out_dir: str | Path, meta: dict, arrays: dict[str, np.ndarray],
+          replace: bool = False) -> Path:
+    """Write a model directory (``meta`` without the schema and checksum fields);
+    ``replace``: an existing model directory there is replaced (anything else is refused)."""
     buffer = io.BytesIO()
     arrays = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in arrays.items()}
     np.savez(buffer, **arrays)
@@ -75,15 +77,26 @@ def write(out_dir: str | Path, meta: dict, arrays: dict[str, np.ndarray]) -> Pat
     except UserError as exc:  # the caller's metadata: a bug, not the user's input
         raise ValueError(str(exc)) from None
     out_dir = Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
-        raise UserError(f"{out_dir}: exists and is not an empty directory; a model is written "
-                        "into a new one")
+    check_writable(out_dir, replace)
 
     def fill(tmp: Path) -> None:
         (tmp / WEIGHTS).write_bytes(blob)
         jsonio.write(tmp / META, record, indent=1)
 
-    return atomic.write(out_dir, fill, directory=True)
+    return atomic.write(out_dir, fill, directory=True, replace=replace)
+
+
+def check_writable(out_dir: Path, replace: bool = False) -> None:
+    """Refuse a model directory's destination that is a file or a non-empty directory (with
+    ``replace``, other than a model directory), before anything is computed for it."""
+    out_dir = Path(out_dir)
+    if not out_dir.exists() or (out_dir.is_dir() and not any(out_dir.iterdir())):
+        return
+    if replace and (out_dir / META).is_file():
+        return
+    raise UserError(f"{out_dir}: exists and is not an empty directory"
+                    f"{' nor a model directory' if replace else ''}; a model is written "
+                    "into a new one")
 
 
 def read(model_dir: str | Path) -> tuple[dict, dict[str, np.ndarray]]:

@@ -4,7 +4,9 @@ classical baselines.
 1. Identification data: sweeps of ``straight-accel-low-mu`` (the traction loop, at the
    motor) and ``straight-braking`` (the braking loop, on the modulator) driven by the
    ``random-slip`` controller (``DIR/sweeps/identify-LOOP``, resumable).
-2. Identification of each loop (``identify``) on the shipped estimator's slip ratios:
+2. Identification of each loop (``identify``) on the shipped estimator's slip ratios, at
+   each d of ``Grid.horizons``, the one its closed loop scores best kept
+   (``identify.choose_horizon``, on the tuning protocol's mu 0.6):
    validation R and MSE against epoch (seed 000's Figs. 6 and 7; its R = 0.999 and best
    validation MSE 5.8e-10 quoted beside ours), models in ``DIR/models/narma-l2-VEHICLE``.
 3. Closed loop: every grid point run by ``driver``, the production-style baselines
@@ -61,6 +63,8 @@ class Grid:
     """(scenario, speeds or None for its own, mus or None for its own)."""
     seeds: tuple
     max_epochs: int
+    horizons: tuple = identify.HORIZONS
+    """The d each slip loop's closed loop chooses from (``identify.choose_horizon``)."""
 
 
 DLC_SPEEDS = {0.6: tuple(range(44, 64, 2)), 1.0: tuple(range(54, 80, 2))}
@@ -82,7 +86,7 @@ FULL = Grid({"traction": ((10, 20, 40, 60), IDENT_MUS, (0, 1, 2, 3)),
 QUICK = Grid({"traction": ((20,), (0.45,), (0,)), "braking": ((80,), (0.45,), (0,))},
              (("straight-accel-low-mu", None, (0.3,)), ("straight-braking", (100,), (0.3,)),
               ("double-lane-change", (46, 50), (0.6,))),
-             (0,), 15)
+             (0,), 15, (1,))
 
 
 def say(message: str) -> None:
@@ -271,17 +275,23 @@ def run_experiment(out, quick: bool = False, vehicle: str | None = None,
         say(f"{name} sweep: {summary['ok']} ok ({summary['lost_control']} lost control), "
             f"{time.perf_counter() - t0:.0f} s")
     models = out / "models"
+    mine = models / f"narma-l2-{vehicle}"
+    # The stability loop is identified by its own pipeline (mjslip.lab.yaw_moment): the
+    # shipped model, where the vehicle has one.
+    from mjslip.controllers import narma_yaw
+    shipped = narma_l2.vehicle_dir(vehicle) / narma_yaw.LOOP
+    if shipped.is_dir():
+        shutil.copytree(shipped, mine / narma_yaw.LOOP, dirs_exist_ok=True)
     ident, histories = {}, {}
     for loop in identify.LOOPS:
         t0 = time.perf_counter()
-        ctl = identify.identify([str(out / "sweeps" / name) for name in sweeps], loop,
-                                vehicle, max_epochs=grid.max_epochs)
+        ctl = identify.choose_horizon([str(out / "sweeps" / name) for name in sweeps], loop,
+                                      mine, vehicle, max_epochs=grid.max_epochs,
+                                      horizons=grid.horizons)
         # A rerun identifies again (deterministic: the same model) over its earlier one.
-        shutil.rmtree(models / f"narma-l2-{vehicle}" / loop, ignore_errors=True)
-        ctl.save(models / f"narma-l2-{vehicle}" / loop)
-        ident[loop] = {k: ctl.record[k] for k in ("val_r", "val_mse_plant", "val_mse", "epochs",
-                                                  "best_epoch", "samples", "stop_reason",
-                                                  "identification")}
+        ctl.save(mine / loop, replace=True)
+        ident[loop] = {k: ctl.record[k] for k in identify.RECORD_KEYS + ("val_mse",)
+                       if k in ctl.record}
         ident[loop].update(d=ctl.d, n_u=ctl.n_u, n_y=ctl.n_y, hidden=ctl.hidden)
         target, pred = ctl.validation
         keep = np.random.default_rng(0).permutation(len(target))[:3000]
@@ -289,13 +299,6 @@ def run_experiment(out, quick: bool = False, vehicle: str | None = None,
                            "prediction": pred[keep]}
         say(f"identified {loop}: validation R {ctl.record['val_r']:.4f} in "
             f"{time.perf_counter() - t0:.0f} s")
-    # The stability loop is identified by its own pipeline (mjslip.lab.yaw_moment): the
-    # shipped model, where the vehicle has one.
-    from mjslip.controllers import narma_yaw
-    shipped = narma_l2.vehicle_dir(vehicle) / narma_yaw.LOOP
-    if shipped.is_dir():
-        shutil.copytree(shipped, models / f"narma-l2-{vehicle}" / narma_yaw.LOOP,
-                        dirs_exist_ok=True)
     with ray_engine.session(engine, workers, address):
         rows = closed_loop(points_of(grid, vehicle, models), out / "sweeps" / "closed-loop",
                            workers, engine, address)

@@ -29,6 +29,7 @@ from mjslip.controllers.narma_l2 import NarmaL2
 from mjslip.errors import UserError
 from mjslip.estimators import EstimatorContext, inputs_of
 from mjslip.lab import datasets
+from mjslip.learning import model_dir
 from mjslip.protocols.scenario import load
 from mjslip.runs.plan import make_plan
 
@@ -147,8 +148,12 @@ def scores(ctl: NarmaL2, u, y, w) -> dict:
 
 def identify(sweeps: list[str], loop: str, vehicle: str = "seed000",
              estimator: str = DEFAULT_ESTIMATOR, seed: int = 0,
-             max_epochs: int = 300) -> NarmaL2:
-    """One loop's NARMA-L2, identified on the sweeps' episodes of its scenario."""
+             max_epochs: int = 300, d: int | None = None) -> NarmaL2:
+    """One loop's NARMA-L2, identified on the sweeps' episodes of its scenario, d ticks
+    ahead (default the loop's ``Loop.d``), in the plain form y(k+d) = f + g u(k): on the
+    wheel's applied torque (ramped by the modulator, lagged by the motor) the held-input form
+    keeps few windows (the bmw320i's traction data 8 693 samples of 37 677) and lost in
+    closed loop (docs/control.md)."""
     params = params_of(vehicle)
     episodes = []
     for sweep in sweeps:
@@ -157,6 +162,8 @@ def identify(sweeps: list[str], loop: str, vehicle: str = "seed000",
         raise UserError(f"identify {loop}: no {SCENARIOS[loop]} episodes in "
                         f"{', '.join(sweeps)} (random-slip sweeps of it are needed)")
     spec = LOOPS[loop]
+    if d is not None:
+        spec = dataclasses.replace(spec, d=int(d))
     u, y, w = wheel_records(episodes, params, estimator, loop)
     ctl = NarmaL2(n_y=spec.n_y, n_u=spec.n_u, hidden=spec.hidden, d=spec.d,
                   u_limits=U_LIMITS[loop], y_limits=spec.y_limits, seed=seed,
@@ -177,13 +184,81 @@ def identify(sweeps: list[str], loop: str, vehicle: str = "seed000",
     return ctl
 
 
+RECORD_KEYS = ("val_r", "val_mse_plant", "test_r2", "epochs", "best_epoch", "samples",
+               "stop_reason", "identification", "horizon_choice")
+"""What ``identification.json`` keeps of each loop's record."""
+HORIZONS = (1, 2)
+"""The d a slip loop's closed loop chooses from (``choose_horizon``): one tick is the wheel's
+own response to its torque; a second holds the input over the modulator's or motor's next
+tick as well."""
+
+
+def choose_horizon(sweeps: list[str], loop: str, out_dir, vehicle: str = "seed000",
+                   estimator: str = DEFAULT_ESTIMATOR, seed: int = 0, max_epochs: int = 300,
+                   horizons=HORIZONS, protocol=None) -> NarmaL2:
+    """The loop identified at each d of ``horizons`` and run in closed loop: ``narma-l2`` on
+    the loop's part of its tuning protocol (``tune.score``: mu 0.6, not a scored road;
+    ``protocol``: another ``tune.Protocol``) on ``vehicle``, with the other loops as in
+    ``out_dir`` (else the shipped ones). Returns the model with the lowest objective (braking:
+    the stops over the ideal one; traction: the RMS slip error) among the candidates within
+    the protocol's lock limit,
+    or, if none is, the one with the shortest lock (said on stderr); its record's
+    ``horizon_choice`` holds each d's objective and scores."""
+    import shutil
+    import tempfile
+
+    from mjslip.controllers.narma_l2 import vehicle_dir
+    from mjslip.lab.slip_control import tune
+    horizons = sorted({int(d) for d in horizons})
+    if not horizons or horizons[0] < 1:
+        raise UserError(f"--horizon {','.join(map(str, horizons))}: allowed: whole numbers "
+                        ">= 1 (ticks ahead)")
+    models = {d: identify(sweeps, loop, vehicle, estimator, seed, max_epochs, d)
+              for d in horizons}
+    if len(models) == 1:
+        return models[horizons[0]]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mjslip-horizon-") as tmp:
+        base = Path(tmp) / f"narma-l2-{vehicle}"
+        shipped = vehicle_dir(vehicle)
+        if shipped.is_dir():
+            shutil.copytree(shipped, base)
+        base.mkdir(exist_ok=True)
+        for other in Path(out_dir).iterdir() if Path(out_dir).is_dir() else ():
+            if other.is_dir() and (other / "model.json").is_file() and other.name != loop:
+                shutil.rmtree(base / other.name, ignore_errors=True)
+                shutil.copytree(other, base / other.name)
+        for d, ctl in models.items():
+            shutil.rmtree(base / loop, ignore_errors=True)
+            ctl.save(base / loop)
+            row = tune.score("narma-l2", {}, vehicle=vehicle, models=tmp, how=protocol,
+                             parts=(loop,))
+            rows.append({"d": d, **{k: v for k, v in row.items() if k != "controller"}})
+    best = min(rows, key=_rank)
+    if best["objective"] is None:
+        from mjslip import progress
+        progress.line(f"identify {loop}: no horizon of {horizons} keeps every wheel within "
+                      f"the protocol's lock limit; d={best['d']} locks the least "
+                      f"({best['max_wheel_locked_s']:g} s)")
+    chosen = models[best["d"]]
+    chosen.record["horizon_choice"] = rows
+    return chosen
+
+
+def _rank(row: dict) -> tuple:
+    """A horizon's rank: within the lock limit by the objective; else by the longest lock."""
+    if row["objective"] is not None:
+        return (0, row["objective"])
+    return (1, row["max_wheel_locked_s"])
+
+
 def identify_all(sweeps: list[str], out_dir, vehicle: str = "seed000",
                  estimator: str = DEFAULT_ESTIMATOR, seed: int = 0,
-                 loops=tuple(LOOPS), max_epochs: int = 300) -> dict:
+                 loops=tuple(LOOPS), max_epochs: int = 300, horizons=(1,)) -> dict:
     """Identify the loops and write ``out_dir/LOOP/`` model directories and
     ``out_dir/identification.json``, a record per loop in the directory (validation R and
-    MSE, epochs, the one-step scores): the loops identified now replace theirs, the others'
-    stay (each loop is identified from its own sweep, one command at a time). Returns the
+    MSE, epochs, the one-step scores): the loops identified now replace theirs (their model
+    directories too), the others' stay (each loop is identified from its own sweep, one command at a time). Returns the
     records of the loops identified now."""
     path = Path(out_dir) / "identification.json"
     kept = {}
@@ -196,13 +271,15 @@ def identify_all(sweeps: list[str], out_dir, vehicle: str = "seed000",
         if not isinstance(kept, dict):
             raise UserError(f"{path}: not an identification record (expected an object "
                             "keyed by loop)")
+    for loop in loops:  # before minutes of identification
+        model_dir.check_writable(Path(out_dir) / loop, replace=True)
     out = {}
     for loop in loops:
-        ctl = identify(sweeps, loop, vehicle, estimator, seed, max_epochs)
-        ctl.save(Path(out_dir) / loop)
-        out[loop] = {k: ctl.record[k] for k in ("val_r", "val_mse_plant", "test_r2", "epochs",
-                                                "best_epoch", "samples", "stop_reason",
-                                                "identification")}
+        ctl = choose_horizon(sweeps, loop, out_dir, vehicle, estimator, seed, max_epochs,
+                             horizons)
+        ctl.save(Path(out_dir) / loop, replace=True)
+        out[loop] = {k: ctl.record[k] for k in RECORD_KEYS if k in ctl.record}
+        out[loop]["d"] = ctl.d
     records = {loop: kept[loop] for loop in LOOPS if loop in kept and loop not in out}
     records.update(out)
     atomic.write(path, lambda p: jsonio.write(p, {k: records[k] for k in LOOPS if k in records},

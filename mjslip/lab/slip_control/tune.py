@@ -57,36 +57,52 @@ def protocol(controller: str) -> Protocol:
     return BASELINE if own is None else Protocol(**own)
 
 
-def _run(controller: str, settings: dict, name: str, speed, seed: int) -> dict:
+def _run(controller: str, settings: dict, name: str, speed, seed: int, vehicle: str,
+         models) -> dict:
     from mjslip.controllers import REGISTRY
-    plan = make_plan(load(name, speed_kmh=speed, mu=MU), seed, controller)
+    plan = make_plan(load(name, speed_kmh=speed, mu=MU, vehicle=vehicle), seed, controller,
+                     controller_models=models)
     log = run.simulate(plan, controller=REGISTRY.get(controller)(plan, seed, **settings))
     return metrics.compute(log.as_dict(), plan)
 
 
-def score(controller: str, settings: dict, seed: int | None = None) -> dict:
-    """One candidate's scores on the tuning conditions (``seed``: that seed alone)."""
-    how = protocol(controller)
+PARTS = {"traction": SCENARIOS[0], "braking": SCENARIOS[1]}
+"""The protocol's two parts, by the loop each scores."""
+
+
+def score(controller: str, settings: dict, seed: int | None = None, vehicle: str = "seed000",
+          models=None, how: Protocol | None = None, parts=tuple(PARTS)) -> dict:
+    """One candidate's scores on the tuning conditions (``seed``: that seed alone), on
+    ``vehicle`` and, for the identified controllers, the loops in ``models``
+    (``RunPlan.controller_models``; None: the shipped ones); ``how``: another protocol than
+    the controller's; ``parts``: the traction run, the stops, or both (the objective sums
+    the parts run)."""
+    how = how or protocol(controller)
     seeds = how.seeds if seed is None else (seed,)
     row = {"controller": controller, **settings}
-    accel = [_run(controller, settings, SCENARIOS[0], None, s) for s in seeds]
-    row[f"{SCENARIOS[0]}_slip_rms_error"] = float(np.median([m["slip_rms_error"]
-                                                               for m in accel]))
-    locks = [m["max_wheel_locked_s"] for m in accel]
-    stops, brake_rms = [], []
-    for speed in how.brake_speeds_kmh:
-        runs = [_run(controller, settings, SCENARIOS[1], speed, s) for s in seeds]
-        over = [m.get("stopping_distance_over_ideal") for m in runs]
-        stops.append(float(np.median(over)) if None not in over else None)
-        brake_rms.append(float(np.median([m["slip_rms_error"] for m in runs])))
-        locks += [m["max_wheel_locked_s"] for m in runs]
-    one = len(stops) == 1  # the baselines' protocol: one stop, its figures as numbers
-    row[f"{SCENARIOS[1]}_slip_rms_error"] = brake_rms[0] if one else brake_rms
-    row["stopping_distance_over_ideal"] = stops[0] if one else stops
+    run_ = lambda name, speed, s: _run(controller, settings, name, speed, s, vehicle, models)
+    locks, cost = [], 0.0
+    if "traction" in parts:
+        accel = [run_(SCENARIOS[0], None, s) for s in seeds]
+        rms = float(np.median([m["slip_rms_error"] for m in accel]))
+        row[f"{SCENARIOS[0]}_slip_rms_error"] = rms
+        locks += [m["max_wheel_locked_s"] for m in accel]
+        cost += rms
+    if "braking" in parts:
+        stops, brake_rms = [], []
+        for speed in how.brake_speeds_kmh:
+            runs = [run_(SCENARIOS[1], speed, s) for s in seeds]
+            over = [m.get("stopping_distance_over_ideal") for m in runs]
+            stops.append(float(np.median(over)) if None not in over else None)
+            brake_rms.append(float(np.median([m["slip_rms_error"] for m in runs])))
+            locks += [m["max_wheel_locked_s"] for m in runs]
+        one = len(stops) == 1  # the baselines' protocol: one stop, its figures as numbers
+        row[f"{SCENARIOS[1]}_slip_rms_error"] = brake_rms[0] if one else brake_rms
+        row["stopping_distance_over_ideal"] = stops[0] if one else stops
+        finite = None not in stops and all(np.isfinite(stops))
+        cost = cost + sum(stops) if finite else None
     row["max_wheel_locked_s"] = max(locks)
-    finite = None not in stops and all(np.isfinite(stops))
-    row["objective"] = (sum(stops) + row[f"{SCENARIOS[0]}_slip_rms_error"]
-                        if finite and max(locks) <= how.lock_limit_s else None)
+    row["objective"] = cost if cost is not None and max(locks) <= how.lock_limit_s else None
     return row
 
 
