@@ -114,6 +114,10 @@ def plant_input(wheel_nm: np.ndarray) -> float:
 class YawMomentLaw:
     """The module doc's law, one tick at a time (``step``)."""
 
+    GOAL_SHARE = None
+    """The share of the way to r* the law asks for a tick; None: the reference's own lag,
+    1 - exp(-dt / ``REFERENCE_TIME_S``)."""
+
     def __init__(self, params, dt_s: float, model: NarmaL2,
                  counter_steer_rad_per_radps: float = 0.0):
         from mjslip.vehicle.peak_slip import PeakSlip  # compiled: when a run needs it
@@ -122,6 +126,7 @@ class YawMomentLaw:
                             "needed: vx, steer, mu, rear (mjslip.lab.yaw_moment)")
         self.model, self.peak = model, PeakSlip(params)
         self.gate = StabilityGate(params, dt_s)
+        self.share = self.gate.ref_gain if self.GOAL_SHARE is None else self.GOAL_SHARE
         self.counter_steer = float(counter_steer_rad_per_radps)
         self.reset()
 
@@ -164,7 +169,7 @@ class YawMomentLaw:
         self.w[0] = (readings["sensor_vx_mps"], steer_rad, readings["sensor_mu"],
                      1.0 if self.mode == "under" else 0.0)
         # Toward the edge along the reference's own lag, not in one tick (module doc).
-        r_goal = r + self.gate.ref_gain * (r_goal - r)
+        r_goal = r + self.share * (r_goal - r)
         u = float(self.model.control_batch(self.y, self.u, self.w, r_goal)[0])
         grip = self.peak.grip_nm(readings["sensor_mu"], readings["imu_ax_mps2"],
                                  readings["imu_ay_mps2"])[wheel]

@@ -114,6 +114,8 @@ EXACT = [
      "--hidden: 0 is below 1; allowed: integers >= 1"),
     (["controller", "identify", "narma-esc", "s", "--out", "m", "--horizon", "0"],
      "--horizon: 0 is below 1; allowed: integers >= 1"),
+    (["controller", "identify", "narma-esc", "s", "--out", "m", "--horizon", "1,2"],
+     "--horizon 1,2: narma-esc takes one d"),
     (["render", "straight", "--out", "x.mp4", "--fps", "0"],
      "--fps: 0 is out of range; allowed (0, inf)"),
     (["render", "straight", "--out", "x.mp4", "--camera", "side"],

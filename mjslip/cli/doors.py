@@ -158,9 +158,10 @@ def add_parsers(sub) -> None:
     p = sub.add_parser("controller", help="identify the NARMA-L2 loops on sweeps, or score a "
                                           "controller on scenarios",
                        description="identify: NARMA-L2 models of the slip loops from "
-                                   "identification sweeps (traction: random-hold on "
-                                   "random-excitation; braking: random-slip on "
-                                   "straight-braking), written to --out DIR/LOOP/; "
+                                   "identification sweeps (random-slip on "
+                                   "straight-accel-low-mu for traction, on straight-braking "
+                                   "for braking), each at every --horizon d, the one its "
+                                   "closed loop scores best kept, written to --out DIR/LOOP/; "
                                    "eval: a registered controller's slip-control scores on "
                                    "scenarios, per mu, median and spread over seeds. "
                                    + options.LIST_SYNTAX)

@@ -179,7 +179,7 @@ def goals(table: list[dict], ident: dict) -> list[dict]:
     out = []
     for loop, r in ident.items():
         s = r["identification"]
-        out.append({"goal": f"identification ({loop}, validation): one-step error <= 0.005 "
+        out.append({"goal": f"identification ({loop}, validation): d-step error <= 0.005 "
                             "(slip ratio), R on the increments >= 0.95, R on the levels >= "
                             "0.999", "value": s["one_step_rms"],
                     "r_increments": s["r_increments"], "r_levels": s["r_levels"],

@@ -118,16 +118,27 @@ def write(out: Path, tables: dict, histories: dict, configs, models: Path) -> No
                      f"{s['r_levels']:.4f}", f"{s['r_increments']:.3f}", bands,
                      f"{r['epochs']} ({r['best_epoch']})", r["samples"]])
     lines.append(markdown_table(("loop", "d", "n_y", "n_u", "hidden",
-                                 "one-step error (slip ratio)", "R, levels", "R, increments",
-                                 "one-step error by speed, m/s", "epochs (best)", "samples"),
+                                 "d-step error (slip ratio)", "R, levels", "R, increments",
+                                 "d-step error by speed, m/s", "epochs (best)", "samples"),
                                 rows))
     lines += ["", "Seed 000 reports R = 0.999 and a best validation MSE of 5.8e-10 (its units "
               "and signals are not stated). Here each loop is a wheel on its actuator (the "
               "motor's drive torque, the modulator's brake torque, per R Fz_hat) to its slip "
-              "velocity, d = 1, 2 delayed plant outputs (its Table 1) and 1 delayed input; 8 hidden "
-              "units, not its 6; the errors are in slip-ratio units on the estimator's slip "
-              "ratios, whose own tick-to-tick noise grows as the car slows.", "",
-              "## Closed loop (median [min, max] over seeds)", "",
+              "velocity, d ticks ahead (the d its closed loop chose on the tuning road, "
+              "mu 0.6: the table's), 2 delayed plant outputs (its Table 1) and 1 delayed "
+              "input; 8 hidden units, not its 6; the errors (d-step) are in slip-ratio units "
+              "on the estimator's slip ratios, whose own tick-to-tick noise grows as the car "
+              "slows.", ""]
+    choices = [[loop, h["d"], "-" if h["objective"] is None else f"{h['objective']:.4f}",
+                f"{h['max_wheel_locked_s']:g}"]
+               for loop, r in tables["identification"].items()
+               for h in r.get("horizon_choice", [])]
+    if choices:
+        lines += ["Each loop's d, chosen by its closed loop on its part of the tuning protocol "
+                  "(mu 0.6, seeds 0-2; braking: the stops' sum over ideal, traction: the RMS "
+                  "slip error; '-': a wheel locked past the protocol's limit):", "",
+                  markdown_table(("loop", "d", "objective", "longest lock, s"), choices), ""]
+    lines += ["## Closed loop (median [min, max] over seeds)", "",
               markdown_table(
                   ("scenario", "km/h", "mu", "controller", "feedback", "cones", "passed", "lost",
                    "peak abs beta, deg", "max lateral dev, m", "RMS slip error",

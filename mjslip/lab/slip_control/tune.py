@@ -12,7 +12,9 @@ from 60, 80 and 100 km/h and seeds 0-2, no lock over 0.1 s). The objective is wh
 ask: the sum over the stops of the median stop over v0^2 / (2 mu g), plus the traction
 run's median RMS slip-ratio error, among the candidates within the protocol's lock limit;
 the best candidate is the controller's constants. The scored conditions (mu 0.3, both
-cars) are not in it.
+cars) are not in it. ``score`` also runs one part of the protocol (the traction run or the
+stops) on another vehicle and another directory of identified loops: how the slip loops'
+closed loop chooses their horizon (``identify.choose_horizon``).
 """
 
 from __future__ import annotations
