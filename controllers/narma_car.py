@@ -148,21 +148,22 @@ class WheelLaw:
             f, g = self.predicted.popleft()
             u_mean = sum(self.inputs) / self.model.d
             self.error += self.ERROR_GAIN * (self.y[:, -1] - (f + g * u_mean) - self.error)
-        f, g = self.model.f_g_batch(self.y, u_now[:, None], np.full((len(self.wheels), 1), vx))
+        # The law in one compiled call (``narma_pass.wheel_law_rows``); past the identified
+        # range the wheel is deep past the peak (running to lock or spin): the model does not
+        # hold there, the wheel is let off.
+        n = len(self.wheels)
+        f, g, torque = np.empty(n), np.empty(n), np.empty(n)
+        w1, vec = self.model.folded()
+        _law_pass()(self.y, u_now[:, None], np.full((n, 1), vx), w1, vec, target[self.wheels] * v,
+                    self.share, self.error, grip, np.asarray(applied_nm, dtype=np.float64),
+                    self.SIGN, self.STEP_GRIP, self.fall_grip, self.RELEASE_GRIP, f, g, torque)
         self.predicted.append((f, g))
-        y = self.y[:, -1]
-        reference = y + self.share * (target[self.wheels] * v - y)
-        u = (reference - f - self.error) / g
-        ulo, uhi = self.model.u_limits
-        torque = self.SIGN * np.clip(u, ulo, uhi) * grip
-        # Past the identified range the wheel is deep past the peak (running to lock or
-        # spin): the model does not hold there, the wheel is let off.
-        ylo, yhi = self.model.y_limits
-        outside = (y < ylo) | (y > yhi)
-        self.error[outside] = 0.0
-        torque = np.where(outside, 0.0, torque)
-        fall = np.where(outside, self.RELEASE_GRIP, self.fall_grip)
-        return np.clip(torque, applied_nm - fall * grip, applied_nm + self.STEP_GRIP * grip)
+        return torque
+
+
+def _law_pass():
+    from mjslip.learning.narma_pass import wheel_law_rows  # compiled: when a run needs it
+    return wheel_law_rows
 
 
 class BrakeLaw(WheelLaw):
@@ -196,11 +197,13 @@ class BrakeLaw(WheelLaw):
         super().reset()
         self.held = None
         self.mean_nm = None
+        self.active = False  # whether it has run since the reset
 
     def brake_nm(self, slip, target, readings, wheel) -> np.ndarray:
         """Each wheel's brake torque to ask of the modulator, N m (>= 0; the caller bounds it
         by the master cylinder's). ``wheel``: the brake torque each wheel had over the last
         tick (the brake readings)."""
+        self.active = True
         if readings["sensor_vx_mps"] <= self.hold_speed_mps:
             if self.held is None:
                 self.held = self.HOLD_SHARE * (wheel if self.mean_nm is None else self.mean_nm)
@@ -243,7 +246,7 @@ class TractionLaw(WheelLaw):
         if readings["sensor_vx_mps"] > self.min_speed_mps:
             law = self.torque_nm(slip, target, readings, self.applied)
             command = self.applied + (law - self.applied) / self.lag
-            command = np.clip(command, 0.0, driver)
+            command = np.minimum(np.maximum(command, 0.0), driver)
         else:
             command = driver
         self.applied += self.lag * (command - self.applied)
@@ -302,7 +305,8 @@ class NarmaL2Car:
     def act(self, t_s, readings, estimates):
         steer, torque = self.driver.act(t_s, readings, estimates)
         slip = car_loops.slip_estimates(estimates, self.name)
-        torque = np.clip(torque, -self.params.wheel_torque_max_nm, self.params.wheel_torque_max_nm)
+        limit = self.params.wheel_torque_max_nm  # minimum(maximum()): np.clip is slower
+        torque = np.minimum(np.maximum(torque, -limit), limit)
         master, wheel_brake = car_loops.brake_readings(readings)
         braking = master > BRAKING_MASTER_NM
         traction_target, braking_target = self.targets(readings)
@@ -316,10 +320,10 @@ class NarmaL2Car:
         brake_nm, intervene = master.copy(), np.zeros(4, bool)
         if self.braking is not None:
             if braking.any():
-                brake_nm = np.clip(self.braking.brake_nm(slip, braking_target, readings,
-                                                         wheel_brake), 0.0, master)
+                brake_nm = np.minimum(np.maximum(self.braking.brake_nm(
+                    slip, braking_target, readings, wheel_brake), 0.0), master)
                 intervene = braking & (brake_nm < master)
-            else:
+            elif self.braking.active:
                 self.braking.reset()
         pumped = np.zeros(4, bool)  # the stability law's wheel, where braking does not act
         assist = 0.0

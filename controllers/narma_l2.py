@@ -361,6 +361,10 @@ class NarmaL2:
         return (_rows(y_hist, self.n_y), _rows(u_hist, self.n_u) if self.n_u else _NO_COLUMNS,
                 _rows(w, self.n_w) if self.n_w else _NO_COLUMNS)
 
+    def folded(self) -> tuple[np.ndarray, np.ndarray]:
+        """The folded network (w1, vec) of the compiled passes (``_fold``)."""
+        return self._folded or self._folded_arrays()
+
     def _folded_arrays(self):
         if self._folded is None:
             self._fold()

@@ -42,7 +42,7 @@ def wheel_torques(force_n: float, params: VehicleParams, vx_mps: float = 0.0) ->
         return np.zeros(4)
     axle = np.where(FRONT, share, 1.0 - share)
     torque = sign * abs(force_n) * axle / 2 * params.wheel_radius_m
-    return np.clip(torque, -params.wheel_torque_max_nm, params.wheel_torque_max_nm)
+    return np.minimum(np.maximum(torque, -params.wheel_torque_max_nm), params.wheel_torque_max_nm)
 
 
 class SpeedHold:
@@ -85,7 +85,7 @@ class SpeedHold:
             limit = 4 * p.wheel_torque_max_nm / p.wheel_radius_m
             if abs(demand) < limit:  # integrate only while unsaturated (anti-windup)
                 self.integral += error * dt_s
-            demand = float(np.clip(demand, -limit, limit))
+            demand = min(max(float(demand), -limit), limit)  # np.clip costs 5 us a tick
         self._last_target = self.target_mps
         # The foot changes pedal only when the demand clearly asks for the other one.
         if self.braking and demand > self.hysteresis_n:

@@ -80,3 +80,30 @@ def control_rows_to(y_hist, u_hist, w, r, w1, vec):
         f, g = _f_g_row(y_hist, u_hist, w, b, w1, vec)
         out[b] = _law(f, g, r[b], vec)
     return out
+
+
+@njit
+def wheel_law_rows(y_hist, u_hist, w, w1, vec, target_v, share, error, grip, applied, sign,
+                   step_grip, fall_grip, release_grip, f_out, g_out, torque_out):
+    """The slip loops' law (``narma_car.WheelLaw.torque_nm``) on B wheels after its error
+    update, in one call: the model's f and g (into f_out, g_out) and each wheel's torque
+    magnitude for the coming tick (torque_out): u = (y + share (r v - y) - f - e) / g within
+    u_limits, times ``sign`` R Fz_hat (grip), within ``fall_grip`` below and ``step_grip``
+    above the applied torque; a wheel whose slip velocity is outside y_limits asks for none,
+    within ``release_grip`` below, and its error e is zeroed (in place)."""
+    n = len(vec)
+    ylo, yhi, ulo, uhi = vec[n + _YLO], vec[n + _YHI], vec[n + _ULO], vec[n + _UHI]
+    last = y_hist.shape[1] - 1
+    for b in range(y_hist.shape[0]):
+        f, g = _f_g_row(y_hist, u_hist, w, b, w1, vec)
+        f_out[b], g_out[b] = f, g
+        y = y_hist[b, last]
+        reference = y + share * (target_v[b] - y)
+        torque = sign * _clip((reference - f - error[b]) / g, ulo, uhi) * grip[b]
+        fall = fall_grip
+        if y < ylo or y > yhi:  # deep past the peak: let off (``WheelLaw``)
+            error[b] = 0.0
+            torque = 0.0
+            fall = release_grip
+        torque_out[b] = _clip(torque, applied[b] - fall * grip[b],
+                              applied[b] + step_grip * grip[b])
