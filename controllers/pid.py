@@ -16,10 +16,11 @@ zero brake), the integrator is set so that the law equals what is applied (bumpl
 take-over, no wind-up). Below ``car_loops.MIN_SPEED_MPS`` the driver's torque passes.
 
 Tuned by the grid ``TUNING_GRID`` (kp, and ki in 1/s) on ``straight-accel-low-mu`` and
-``straight-braking`` at mu 0.6 (not at the scored mu 0.3), seed 0, on the default car: the
-pair with the lowest sum of the two RMS slip-ratio errors (``mjslip.lab.slip_control.tune``,
-docs/control.md's command), kp = ``KP``, ki = ``KI``. The driver's steering passes
-unchanged.
+``straight-braking`` at mu 0.6 (not at the scored mu 0.3), on the default car, with
+``narma-l2``'s protocol (stops from 60, 80 and 100 km/h, seeds 0-2): the pair with the lowest
+sum of the stops over v0^2 / (2 mu g) plus the traction run's RMS slip-ratio error, no wheel
+locked over 0.5 s (``python3 -m mjslip.lab.slip_control.tune pid``), kp = ``KP``,
+ki = ``KI``. The driver's steering passes unchanged.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from mjslip.controllers.driver import Driver
 from mjslip.vehicle.brakes import BRAKING_MASTER_NM
 
 KP = 1.0
-KI = 40.0
+KI = 80.0
 
 
 @register
@@ -42,7 +43,13 @@ class Pid:
                    "the estimator's slip ratios, over the scenario's driver")
     oracle = False
     default_estimator = car_loops.DEFAULT_ESTIMATOR
-    TUNING_GRID = {"kp": (0.5, 1.0, 2.0, 4.0, 8.0), "ki": (5.0, 10.0, 20.0, 40.0, 80.0)}
+    TUNING_GRID = {"kp": (0.5, 1.0, 2.0, 4.0, 8.0),
+                   "ki": (5.0, 10.0, 20.0, 40.0, 80.0, 160.0)}
+    TUNING_PROTOCOL = {"brake_speeds_kmh": (60.0, 80.0, 100.0), "seeds": (0, 1, 2),
+                       "lock_limit_s": 0.5}
+    """narma-l2's stops and seeds (``NarmaL2Car.TUNING_PROTOCOL``): the baseline it is scored
+    against gets the same tuning; its lock limit the baselines' (the PI law hands the wheel
+    back at walking pace, where it locks for about 0.35 s on mu 0.6)."""
 
     def __init__(self, plan, seed: int = 0, kp: float | None = None, ki: float | None = None):
         car_loops.require_slip_estimates(plan, self.name)

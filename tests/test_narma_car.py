@@ -143,8 +143,10 @@ def test_the_brake_law_falls_as_it_rises_in_its_range_and_dumps_past_it():
 
 def test_the_tuning_protocols_of_the_slip_controllers():
     from mjslip.lab.slip_control import tune
-    assert tune.protocol("pid") == tune.Protocol((None,), (0,), 0.5)
-    assert tune.protocol("narma-l2") == tune.Protocol((60.0, 80.0, 100.0), (0, 1, 2), 0.1)
+    # The baselines are tuned on narma-l2's stops and seeds, with their own lock limit.
+    stops = ((60.0, 80.0, 100.0), (0, 1, 2))
+    assert tune.protocol("pid") == tune.protocol("abs-rules") == tune.Protocol(*stops, 0.5)
+    assert tune.protocol("narma-l2") == tune.Protocol(*stops, 0.1)
     grid = tune.candidates("narma-l2")
     assert {"brake_fall_grip": 0.05, "traction_fall_grip": 0.2} in grid and len(grid) == 8
 

@@ -6,9 +6,11 @@ the controller's grid (``KP_GRID`` x ``KI_GRID`` for ``pid``; ``abs-rules``' thr
 at mu 0.6, on the default car and its default estimator, and prints one JSON row per
 candidate with the RMS slip-ratio error of the traction run against the peak-slip targets
 (``mjslip.runs.metrics.slip_control``), the stops over the ideal one and the longest lock.
-The protocol is the controller's ``TUNING_PROTOCOL`` (a ``Protocol``'s fields; the baselines' is one
-stop from the scenario's own speed, seed 0, no lock over 0.5 s; ``narma-l2``'s three stops
-from 60, 80 and 100 km/h and seeds 0-2, no lock over 0.1 s). The objective is what the goals
+The protocol is the controller's ``TUNING_PROTOCOL`` (a ``Protocol``'s fields: three stops
+from 60, 80 and 100 km/h and seeds 0-2 for ``narma-l2`` and for the baselines it is scored
+against, no lock over 0.1 s for ``narma-l2`` and 0.5 s for the baselines, which hand the
+wheel back at walking pace; a controller without one: one stop from the scenario's own
+speed, seed 0, 0.5 s). The objective is what the goals
 ask: the sum over the stops of the median stop over v0^2 / (2 mu g), plus the traction
 run's median RMS slip-ratio error, among the candidates within the protocol's lock limit;
 the best candidate is the controller's constants. The scored conditions (mu 0.3, both
