@@ -220,9 +220,21 @@ def _run_parallel(todo: list[GridPoint], out_dir: Path, workers: int, record,
     retried: set[str] = set()
 
     def submit() -> None:
+        nonlocal pool
         while not stop[0] and len(running) < workers and queue:
             point = queue.popleft()
-            running[pool.submit(run_episode, point.job(out_dir))] = point
+            try:
+                future = pool.submit(run_episode, point.job(out_dir))
+            except BrokenProcessPool:
+                # A worker died after this round's results were read: the episodes in flight
+                # will say so (and are run again below); with none in flight, a new pool now.
+                queue.appendleft(point)
+                if running:
+                    return
+                kill(pool)
+                pool = new_pool()
+                continue
+            running[future] = point
 
     def kill(old) -> None:
         for process in list((getattr(old, "_processes", None) or {}).values()):
