@@ -56,7 +56,6 @@ from mjslip.constants import GRAVITY_MPS2
 from mjslip.controllers import car_loops, register
 from mjslip.controllers.driver import Driver
 from mjslip.vehicle.brakes import BRAKING_MASTER_NM, BUILD, DUMP, HOLD
-from mjslip.vehicle.params import FRONT
 
 FREE, HOLD_1, DUMPING, HOLD_2, BUILD_FAST, HOLD_3, STEP = range(7)
 MINUS_A_G = -1.2

@@ -35,7 +35,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mjslip.constants import GRAVITY_MPS2
 from mjslip.controllers import car_loops, register
 from mjslip.controllers.abs_rules import FREE, AbsRules
 from mjslip.vehicle.brakes import ACTIVE_BUILD

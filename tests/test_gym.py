@@ -10,7 +10,7 @@ import pytest
 
 gymnasium = pytest.importorskip("gymnasium")
 
-import mjslip.env.gym  # noqa: E402  (registers mjslip/SCENARIO-v0)
+import mjslip.env.gym  # noqa: E402, F401  (registers mjslip/SCENARIO-v0)
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 from mjslip.constants import GRAVITY_MPS2  # noqa: E402
 from mjslip.env import tasks  # noqa: E402

@@ -221,7 +221,6 @@ class VehicleTask(base.Task):
         self.estimates = self.ticker.estimate(self.k)
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
-        row = self.ticker.table[self.k]
         obs = collections.OrderedDict(
             (name, np.array(v)) for name, v in zip(SENSOR_COLUMNS, self.readings))
         if self.estimator is not None:

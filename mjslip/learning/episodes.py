@@ -13,7 +13,6 @@ as the running estimator sees them).
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 

@@ -168,7 +168,6 @@ def test_cones_hit_synthetic_straight_pass(default_run):
 
 
 def test_cones_hit_synthetic_counts_each_cone_once(default_run):
-    p = default_run.params
     sc = with_points(default_run, [(20.0, 0.0), (40.0, 0.0), (60.0, 5.0)])
     x = np.arange(0.0, 100.0, 0.05)  # many ticks overlap each cone: each counts once
     assert metrics_mod.cones_hit(synthetic_log(x, 0.0, 0.0), sc)["cones_hit"] == 2

@@ -15,7 +15,6 @@ fails; at 80 km/h and 1.5 A (the standard's first amplitude), and at
 
 from __future__ import annotations
 
-import types
 
 import numpy as np
 import pytest
