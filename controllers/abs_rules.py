@@ -101,10 +101,6 @@ class AbsRules:
     default_estimator = car_loops.DEFAULT_ESTIMATOR
     TUNING_GRID = {"minus_a_g": (-0.8, -1.2, -1.6), "lambda1_share": (1.0, 1.3),
                    "dump_step": (0.1, 0.15, 0.25), "hold_timeout_s": (0.05, 0.15)}
-    TUNING_PROTOCOL = {"brake_speeds_kmh": (60.0, 80.0, 100.0), "seeds": (0, 1, 2),
-                       "lock_limit_s": 0.5}
-    """narma-l2's stops and seeds, as ``pid``'s: the baselines it is scored against get the
-    same tuning; the baselines' lock limit."""
 
     def __init__(self, plan, seed: int = 0, minus_a_g: float = MINUS_A_G,
                  lambda1_share: float = LAMBDA1_SHARE, dump_step: float = DUMP_STEP,

@@ -32,7 +32,7 @@ import numpy as np
 
 from mjslip.controllers import car_loops, register
 from mjslip.controllers.driver import Driver
-from mjslip.controllers.narma_l2 import NarmaL2, vehicle_dir
+from mjslip.controllers.narma_l2 import NarmaL2, compiled, vehicle_dir
 from mjslip.errors import UserError
 from mjslip.vehicle.brakes import BRAKING_MASTER_NM, BrakeCommand
 
@@ -154,16 +154,12 @@ class WheelLaw:
         n = len(self.wheels)
         f, g, torque = np.empty(n), np.empty(n), np.empty(n)
         w1, vec = self.model.folded()
-        _law_pass()(self.y, u_now[:, None], np.full((n, 1), vx), w1, vec, target[self.wheels] * v,
-                    self.share, self.error, grip, np.asarray(applied_nm, dtype=np.float64),
-                    self.SIGN, self.STEP_GRIP, self.fall_grip, self.RELEASE_GRIP, f, g, torque)
+        compiled().wheel_law_rows(
+            self.y, u_now[:, None], np.full((n, 1), vx), w1, vec, target[self.wheels] * v,
+            self.share, self.error, grip, np.asarray(applied_nm, dtype=np.float64), self.SIGN,
+            self.STEP_GRIP, self.fall_grip, self.RELEASE_GRIP, f, g, torque)
         self.predicted.append((f, g))
         return torque
-
-
-def _law_pass():
-    from mjslip.learning.narma_pass import wheel_law_rows  # compiled: when a run needs it
-    return wheel_law_rows
 
 
 class BrakeLaw(WheelLaw):

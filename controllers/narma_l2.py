@@ -338,18 +338,18 @@ class NarmaL2:
         (B, n_y) and u_hist (B, n_u), exactly n_y and n_u samples, newest last; w (B, n_w).
         The normalisation and the histories' order are folded into the first layer
         (``_fold``), and the pass is one compiled call (``_f_g_rows``: the per-tick path)."""
-        w1, vec = self._folded or self._folded_arrays()
+        w1, vec = self.folded()
         y_hist, u_hist, w = self._batch_inputs(y_hist, u_hist, w)
         f, g = np.empty(len(y_hist)), np.empty(len(y_hist))
-        _compiled().f_g_rows(y_hist, u_hist, w, w1, vec, f, g)
+        compiled().f_g_rows(y_hist, u_hist, w, w1, vec, f, g)
         return f, g
 
     def control_batch(self, y_hist: np.ndarray, u_hist: np.ndarray, w: np.ndarray | None,
                       r) -> np.ndarray:
         """``control`` for B loops at once (shapes as ``f_g_batch``; r scalar or (B,))."""
-        w1, vec = self._folded or self._folded_arrays()
+        w1, vec = self.folded()
         y_hist, u_hist, w = self._batch_inputs(y_hist, u_hist, w)
-        passes = _compiled()
+        passes = compiled()
         if type(r) is float or np.ndim(r) == 0:
             return passes.control_rows(y_hist, u_hist, w, float(r), w1, vec)
         return passes.control_rows_to(y_hist, u_hist, w, np.asarray(r, dtype=np.float64), w1,
@@ -363,9 +363,6 @@ class NarmaL2:
 
     def folded(self) -> tuple[np.ndarray, np.ndarray]:
         """The folded network (w1, vec) of the compiled passes (``_fold``)."""
-        return self._folded or self._folded_arrays()
-
-    def _folded_arrays(self):
         if self._folded is None:
             self._fold()
         return self._folded
@@ -463,7 +460,7 @@ def _rows(a, n: int) -> np.ndarray:
     return np.asarray(a, dtype=np.float64).reshape(-1, n)
 
 
-def _compiled():
+def compiled():
     """The compiled law (``mjslip.learning.narma_pass``), imported on first use: a
     command that only checks its arguments loads no numba."""
     from mjslip.learning import narma_pass

@@ -45,11 +45,6 @@ class Pid:
     default_estimator = car_loops.DEFAULT_ESTIMATOR
     TUNING_GRID = {"kp": (0.5, 1.0, 2.0, 4.0, 8.0),
                    "ki": (5.0, 10.0, 20.0, 40.0, 80.0, 160.0)}
-    TUNING_PROTOCOL = {"brake_speeds_kmh": (60.0, 80.0, 100.0), "seeds": (0, 1, 2),
-                       "lock_limit_s": 0.5}
-    """narma-l2's stops and seeds (``NarmaL2Car.TUNING_PROTOCOL``): the baseline it is scored
-    against gets the same tuning; its lock limit the baselines' (the PI law hands the wheel
-    back at walking pace, where it locks for about 0.35 s on mu 0.6)."""
 
     def __init__(self, plan, seed: int = 0, kp: float | None = None, ki: float | None = None):
         car_loops.require_slip_estimates(plan, self.name)

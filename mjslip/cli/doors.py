@@ -105,7 +105,8 @@ def _loop_lines(loop: str, r: dict) -> list[str]:
 
 def controller_text(result: dict, args) -> str:
     if args.action == "identify" and args.name == "narma-esc":
-        lines = [f"yaw-moment d={(args.horizon or [1])[0]}: split validation R {result['val_r']:.5f}, "
+        lines = [f"yaw-moment d={(args.horizon or [1])[0]}: split validation R "
+                 f"{result['val_r']:.5f}, "
                  f"{result['samples']} samples, best epoch {result['best_epoch']} of "
                  f"{result['epochs']}"]
         if args.validate:

@@ -92,7 +92,7 @@ def check_writable(out_dir: Path, replace: bool = False) -> None:
     out_dir = Path(out_dir)
     if not out_dir.exists() or (out_dir.is_dir() and not any(out_dir.iterdir())):
         return
-    if replace and (out_dir / META).is_file():
+    if replace and is_model_dir(out_dir):
         return
     raise UserError(f"{out_dir}: exists and is not an empty directory"
                     f"{' nor a model directory' if replace else ''}; a model is written "

@@ -225,7 +225,7 @@ def choose_horizon(sweeps: list[str], loop: str, out_dir, vehicle: str = "seed00
             shutil.copytree(shipped, base)
         base.mkdir(exist_ok=True)
         for other in Path(out_dir).iterdir() if Path(out_dir).is_dir() else ():
-            if other.is_dir() and (other / "model.json").is_file() and other.name != loop:
+            if model_dir.is_model_dir(other) and other.name != loop:
                 shutil.rmtree(base / other.name, ignore_errors=True)
                 shutil.copytree(other, base / other.name)
         for d, ctl in models.items():
@@ -258,8 +258,8 @@ def identify_all(sweeps: list[str], out_dir, vehicle: str = "seed000",
     """Identify the loops and write ``out_dir/LOOP/`` model directories and
     ``out_dir/identification.json``, a record per loop in the directory (validation R and
     MSE, epochs, the one-step scores): the loops identified now replace theirs (their model
-    directories too), the others' stay (each loop is identified from its own sweep, one command at a time). Returns the
-    records of the loops identified now."""
+    directories too), the others' stay (each loop is identified from its own sweep, one
+    command at a time). Returns the records of the loops identified now."""
     path = Path(out_dir) / "identification.json"
     kept = {}
     if path.is_file():

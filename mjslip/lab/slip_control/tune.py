@@ -6,11 +6,10 @@ the controller's grid (``KP_GRID`` x ``KI_GRID`` for ``pid``; ``abs-rules``' thr
 at mu 0.6, on the default car and its default estimator, and prints one JSON row per
 candidate with the RMS slip-ratio error of the traction run against the peak-slip targets
 (``mjslip.runs.metrics.slip_control``), the stops over the ideal one and the longest lock.
-The protocol is the controller's ``TUNING_PROTOCOL`` (a ``Protocol``'s fields: three stops
-from 60, 80 and 100 km/h and seeds 0-2 for ``narma-l2`` and for the baselines it is scored
-against, no lock over 0.1 s for ``narma-l2`` and 0.5 s for the baselines, which hand the
-wheel back at walking pace; a controller without one: one stop from the scenario's own
-speed, seed 0, 0.5 s). The objective is what the goals
+The protocol is ``narma-l2``'s ``TUNING_PROTOCOL`` (a ``Protocol``'s fields: three stops
+from 60, 80 and 100 km/h and seeds 0-2, no lock over 0.1 s), and the baselines it is scored
+against are tuned on the same, with their own lock limit of 0.5 s (``protocol``). The
+objective is what the goals
 ask: the sum over the stops of the median stop over v0^2 / (2 mu g), plus the traction
 run's median RMS slip-ratio error, among the candidates within the protocol's lock limit;
 the best candidate is the controller's constants. The scored conditions (mu 0.3, both
@@ -44,7 +43,9 @@ class Protocol:
     lock_limit_s: float = 0.5
 
 
-BASELINE = Protocol()
+BASELINE_LOCK_LIMIT_S = 0.5
+"""The baselines' lock limit: the PI law hands the wheel back at walking pace, where it
+locks for about 0.35 s on mu 0.6."""
 
 
 def candidates(controller: str) -> list[dict]:
@@ -56,9 +57,13 @@ def candidates(controller: str) -> list[dict]:
 
 
 def protocol(controller: str) -> Protocol:
+    """The controller's ``TUNING_PROTOCOL``; a baseline (a controller without one) is tuned
+    on ``narma-l2``'s, the controller it is scored against, with ``BASELINE_LOCK_LIMIT_S``."""
     from mjslip.controllers import REGISTRY
     own = getattr(REGISTRY.get(controller), "TUNING_PROTOCOL", None)
-    return BASELINE if own is None else Protocol(**own)
+    if own is not None:
+        return Protocol(**own)
+    return dataclasses.replace(protocol("narma-l2"), lock_limit_s=BASELINE_LOCK_LIMIT_S)
 
 
 def _run(controller: str, settings: dict, name: str, speed, seed: int, vehicle: str,
@@ -100,7 +105,7 @@ def score(controller: str, settings: dict, seed: int | None = None, vehicle: str
             stops.append(float(np.median(over)) if None not in over else None)
             brake_rms.append(float(np.median([m["slip_rms_error"] for m in runs])))
             locks += [m["max_wheel_locked_s"] for m in runs]
-        one = len(stops) == 1  # the baselines' protocol: one stop, its figures as numbers
+        one = len(stops) == 1  # a one-stop protocol: its figures as numbers
         row[f"{SCENARIOS[1]}_slip_rms_error"] = brake_rms[0] if one else brake_rms
         row["stopping_distance_over_ideal"] = stops[0] if one else stops
         finite = None not in stops and all(np.isfinite(stops))
